@@ -27,16 +27,37 @@ import numpy as np
 def _parse(argv: list[str] | None) -> argparse.Namespace:
     import vehgym
 
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
-                                epilog="Exit codes: 0 success, 2 bad arguments.")
-    p.add_argument("--env", action="append", choices=vehgym.ENV_IDS,
-                   help="env id (repeatable; default: all registered envs)")
-    p.add_argument("--policies", default=None,
-                   help="comma-separated policy names (default: every reference controller and shipped agent)")
-    p.add_argument("--seeds", type=int, default=20, help="number of randomized-scenario seeds (default 20; 0 = paper only)")
-    p.add_argument("--seed-offset", type=int, default=1000,
-                   help="first randomized seed (default 1000, held out from training seeds)")
-    p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default ./results)")
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Exit codes: 0 success, 2 bad arguments.",
+    )
+    p.add_argument(
+        "--env",
+        action="append",
+        choices=vehgym.ENV_IDS,
+        help="env id (repeatable; default: all registered envs)",
+    )
+    p.add_argument(
+        "--policies",
+        default=None,
+        help="comma-separated policy names (default: every reference controller and shipped agent)",
+    )
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=20,
+        help="number of randomized-scenario seeds (default 20; 0 = paper only)",
+    )
+    p.add_argument(
+        "--seed-offset",
+        type=int,
+        default=1000,
+        help="first randomized seed (default 1000, held out from training seeds)",
+    )
+    p.add_argument(
+        "--out", type=Path, default=Path("results"), help="output folder (default ./results)"
+    )
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
@@ -49,13 +70,17 @@ def _policies_for(env_id: str, wanted: list[str] | None) -> dict[str, object]:
     from vehgym import baselines
     from vehgym.agents import shipped_agents
 
-    table: dict[str, object] = {name: (lambda n=name: baselines.make(n, env_id)) for name in baselines.available(env_id)}
+    table: dict[str, object] = {
+        name: (lambda n=name: baselines.make(n, env_id)) for name in baselines.available(env_id)
+    }
     table.update(shipped_agents(env_id))
     if wanted is None:
         return table
     unknown = [w for w in wanted if w not in table]
     if unknown:
-        raise SystemExit(f"evaluate.py: error: unknown policies {unknown} for {env_id}; available: {sorted(table)}")
+        raise SystemExit(
+            f"evaluate.py: error: unknown policies {unknown} for {env_id}; available: {sorted(table)}"
+        )
     return {w: table[w] for w in wanted}
 
 
@@ -69,9 +94,22 @@ def _fmt(v) -> str:
 
 def print_table(env_id: str, rows: list[dict], columns: list[str]) -> None:
     head = ["policy", "scenario", *columns]
-    cells = [[_fmt(r.get(c)) if c in ("policy", "scenario") else
-              (_fmt(r.get(c)) + (f" ±{_fmt(r.get(c + '_ci95'))}" if r.get("episodes", 1) > 1 and c + "_ci95" in r else ""))
-              for c in head] for r in rows]
+    cells = [
+        [
+            _fmt(r.get(c))
+            if c in ("policy", "scenario")
+            else (
+                _fmt(r.get(c))
+                + (
+                    f" ±{_fmt(r.get(c + '_ci95'))}"
+                    if r.get("episodes", 1) > 1 and c + "_ci95" in r
+                    else ""
+                )
+            )
+            for c in head
+        ]
+        for r in rows
+    ]
     widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
     print(f"\n== {env_id} ==")
     print("  ".join(h.ljust(w) for h, w in zip(head, widths)))
@@ -104,10 +142,20 @@ def plot_paper(env_id: str, episodes, path: Path) -> None:
                         ax.plot(t, ep.trajectory[k] * scale, "k--", label="reference", lw=1.0)
                     continue
                 first = k == signals[0]
-                ax.plot(t, ep.trajectory[k] * scale, "-" if first else "--", color=colours[ep.policy],
-                        label=ep.policy if first else None, lw=1.2)
-            ax.set_title(title if len(signals) == 1 else f"{title}  (solid: {signals[0]}, dashed: {signals[1]})",
-                         fontsize=9)
+                ax.plot(
+                    t,
+                    ep.trajectory[k] * scale,
+                    "-" if first else "--",
+                    color=colours[ep.policy],
+                    label=ep.policy if first else None,
+                    lw=1.2,
+                )
+            ax.set_title(
+                title
+                if len(signals) == 1
+                else f"{title}  (solid: {signals[0]}, dashed: {signals[1]})",
+                fontsize=9,
+            )
     for sig, lim in spec.limits:
         for ax, (title, keys, _u, scale) in zip(axes, spec.plots):
             if sig in keys:
@@ -134,14 +182,43 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
     wanted = args.policies.split(",") if args.policies else None
     policies = _policies_for(env_id, wanted)
     paper = evaluate(env_id, policies, seeds=[0], scenario="paper", progress=not args.quiet)
-    rand = evaluate(env_id, policies, seeds=range(args.seed_offset, args.seed_offset + args.seeds),
-                    scenario="random", progress=not args.quiet) if args.seeds else []
+    rand = (
+        evaluate(
+            env_id,
+            policies,
+            seeds=range(args.seed_offset, args.seed_offset + args.seeds),
+            scenario="random",
+            progress=not args.quiet,
+        )
+        if args.seeds
+        else []
+    )
     rows = summarize(paper) + summarize(rand)
-    cols = [c for c in rows[0] if not c.endswith("_ci95") and c not in ("policy", "scenario", "episodes")]
-    show = [c for c in cols if c in ("return", "failure", "ltr_peak", "ltr_violation_s", "tracking_rmse_m",
-                                     "final_max_error_m", "yaw_rate_over_limit_s", "tracking_rmse_slip", "slip_peak",
-                                     "stopping_distance", "distance_ratio", "controller_ms_p50",
-                                     "controller_ms_p99")] or cols[:8]
+    cols = [
+        c
+        for c in rows[0]
+        if not c.endswith("_ci95") and c not in ("policy", "scenario", "episodes")
+    ]
+    show = [
+        c
+        for c in cols
+        if c
+        in (
+            "return",
+            "failure",
+            "ltr_peak",
+            "ltr_violation_s",
+            "tracking_rmse_m",
+            "final_max_error_m",
+            "yaw_rate_over_limit_s",
+            "tracking_rmse_slip",
+            "slip_peak",
+            "stopping_distance",
+            "distance_ratio",
+            "controller_ms_p50",
+            "controller_ms_p99",
+        )
+    ] or cols[:8]
     print_table(env_id, rows, show)
     out = args.out / env_id
     out.mkdir(parents=True, exist_ok=True)
@@ -150,7 +227,9 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
         for ep in paper + rand:
-            w.writerow({"policy": ep.policy, "scenario": ep.scenario, "seed": ep.seed, **ep.metrics})
+            w.writerow(
+                {"policy": ep.policy, "scenario": ep.scenario, "seed": ep.seed, **ep.metrics}
+            )
     (out / "summary.json").write_text(json.dumps(rows, indent=2))
     if not args.no_plots:
         plot_paper(env_id, paper, out / "paper.png")
@@ -175,7 +254,10 @@ def main(argv: list[str] | None = None) -> int:
 
     for env_id in args.env or vehgym.ENV_IDS:
         run_env(env_id, args)
-    print(f"\nwrote {args.out}/<env>/episodes.csv, summary.json" + ("" if args.no_plots else ", paper.png and figures"))
+    print(
+        f"\nwrote {args.out}/<env>/episodes.csv, summary.json"
+        + ("" if args.no_plots else ", paper.png and figures")
+    )
     return 0
 
 

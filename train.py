@@ -44,10 +44,24 @@ DEFAULT_HYPERPARAMS: dict[str, Any] = {
 }
 
 # Zoo keys that train.py understands but that are not algorithm constructor arguments.
-_META_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "normalize_kwargs", "noise_type", "noise_std")
+_META_KEYS = (
+    "n_timesteps",
+    "policy",
+    "n_envs",
+    "normalize",
+    "normalize_kwargs",
+    "noise_type",
+    "noise_std",
+)
 # Zoo keys train.py does not implement (rejected with a clear message rather than ignored).
-_UNSUPPORTED = ("env_wrapper", "frame_stack", "callback", "vec_env_wrapper", "replay_buffer_class",
-                "replay_buffer_kwargs")
+_UNSUPPORTED = (
+    "env_wrapper",
+    "frame_stack",
+    "callback",
+    "vec_env_wrapper",
+    "replay_buffer_class",
+    "replay_buffer_kwargs",
+)
 
 
 # ----------------------------------------------------------------------------- configuration
@@ -56,7 +70,9 @@ def config_path(env_id: str, algo: str, root: Path = ROOT / "agents") -> Path:
     return root / env_id / f"{algo}.yml"
 
 
-def load_hyperparams(env_id: str, algo: str, conf: Path | None = None) -> tuple[dict[str, Any], str]:
+def load_hyperparams(
+    env_id: str, algo: str, conf: Path | None = None
+) -> tuple[dict[str, Any], str]:
     """The zoo-format entry for ``env_id`` in ``conf`` (default :func:`config_path`), and its source."""
     import yaml
 
@@ -64,15 +80,20 @@ def load_hyperparams(env_id: str, algo: str, conf: Path | None = None) -> tuple[
     if not path.exists():
         if conf is not None:
             raise SystemExit(f"train.py: error: config file {path} does not exist")
-        print(f"train.py: warning: no {path}; using the built-in defaults {DEFAULT_HYPERPARAMS}", file=sys.stderr)
+        print(
+            f"train.py: warning: no {path}; using the built-in defaults {DEFAULT_HYPERPARAMS}",
+            file=sys.stderr,
+        )
         return dict(DEFAULT_HYPERPARAMS), "built-in defaults"
     shown = path.resolve()
     source = str(shown.relative_to(ROOT)) if shown.is_relative_to(ROOT) else str(path)
     with open(path) as f:
         data = yaml.safe_load(f) or {}
     if env_id not in data:
-        raise SystemExit(f"train.py: error: {path} has no entry for {env_id} (top-level keys: {sorted(data)}); "
-                         "the file uses the rl-zoo layout: env id -> hyperparameters")
+        raise SystemExit(
+            f"train.py: error: {path} has no entry for {env_id} (top-level keys: {sorted(data)}); "
+            "the file uses the rl-zoo layout: env id -> hyperparameters"
+        )
     return dict(data[env_id] or {}), source
 
 
@@ -80,8 +101,19 @@ def _eval_expr(text: str) -> Any:
     """Evaluate a zoo string value such as ``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"``."""
     import torch.nn as nn
 
-    return eval(text, {"__builtins__": {}}, {"dict": dict, "nn": nn, "list": list, "tuple": tuple,
-                                              "True": True, "False": False, "None": None})
+    return eval(
+        text,
+        {"__builtins__": {}},
+        {
+            "dict": dict,
+            "nn": nn,
+            "list": list,
+            "tuple": tuple,
+            "True": True,
+            "False": False,
+            "None": None,
+        },
+    )
 
 
 def _schedule(value: Any) -> Any:
@@ -100,19 +132,25 @@ def _parse_override(items: list[str]) -> dict[str, Any]:
     out = {}
     for item in items:
         if "=" not in item:
-            raise SystemExit(f"train.py: error: --hyperparams/--env-kwargs entries are key=value, got {item!r}")
+            raise SystemExit(
+                f"train.py: error: --hyperparams/--env-kwargs entries are key=value, got {item!r}"
+            )
         key, raw = item.split("=", 1)
         out[key.strip()] = yaml.safe_load(raw)
     return out
 
 
-def build_algo_kwargs(algo: str, hp: dict[str, Any], action_dim: int) -> tuple[dict[str, Any], dict[str, Any]]:
+def build_algo_kwargs(
+    algo: str, hp: dict[str, Any], action_dim: int
+) -> tuple[dict[str, Any], dict[str, Any]]:
     """Split a zoo entry into (algorithm constructor kwargs, train.py settings)."""
     import numpy as np
 
     bad = [k for k in hp if k in _UNSUPPORTED]
     if bad:
-        raise SystemExit(f"train.py: error: zoo keys {bad} are not supported by train.py (use rl_zoo3 for those)")
+        raise SystemExit(
+            f"train.py: error: zoo keys {bad} are not supported by train.py (use rl_zoo3 for those)"
+        )
     settings = {k: hp[k] for k in _META_KEYS if k in hp}
     kwargs = {k: v for k, v in hp.items() if k not in _META_KEYS}
     if isinstance(kwargs.get("policy_kwargs"), str):
@@ -127,9 +165,13 @@ def build_algo_kwargs(algo: str, hp: dict[str, Any], action_dim: int) -> tuple[d
         from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 
         std = float(settings.get("noise_std", 0.1))
-        cls = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}.get(noise)
+        cls = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}.get(
+            noise
+        )
         if cls is None:
-            raise SystemExit(f"train.py: error: noise_type must be 'normal' or 'ornstein-uhlenbeck', got {noise!r}")
+            raise SystemExit(
+                f"train.py: error: noise_type must be 'normal' or 'ornstein-uhlenbeck', got {noise!r}"
+            )
         kwargs["action_noise"] = cls(np.zeros(action_dim), std * np.ones(action_dim))
     normalize = settings.get("normalize", False)
     norm_kwargs: dict[str, Any] = {}
@@ -138,7 +180,9 @@ def build_algo_kwargs(algo: str, hp: dict[str, Any], action_dim: int) -> tuple[d
         normalize = True
     norm_kwargs.update(settings.get("normalize_kwargs") or {})
     if normalize and "gamma" in kwargs and "gamma" not in norm_kwargs:
-        norm_kwargs["gamma"] = kwargs["gamma"]  # as the zoo does: reward normalization uses the algo's gamma
+        norm_kwargs["gamma"] = kwargs[
+            "gamma"
+        ]  # as the zoo does: reward normalization uses the algo's gamma
     settings["normalize"] = bool(normalize)
     settings["normalize_kwargs"] = norm_kwargs
     return kwargs, settings
@@ -218,7 +262,9 @@ def make_vec_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_env:
     return venv
 
 
-def final_evaluation(env_id: str, model_path: Path, env_kwargs: dict, seed: int = 0) -> dict[str, float]:
+def final_evaluation(
+    env_id: str, model_path: Path, env_kwargs: dict, seed: int = 0
+) -> dict[str, float]:
     """Metrics of the shipped files on the paper scenario, through the shared evaluation code."""
     import gymnasium as gym
 
@@ -248,7 +294,9 @@ def train(args: argparse.Namespace, argv: list[str]) -> tuple[Any, dict[str, Any
     import vehgym
 
     if args.env not in vehgym.ENV_IDS:
-        raise SystemExit(f"train.py: error: unknown env {args.env!r}; registered: {list(vehgym.ENV_IDS)}")
+        raise SystemExit(
+            f"train.py: error: unknown env {args.env!r}; registered: {list(vehgym.ENV_IDS)}"
+        )
     torch.set_num_threads(args.threads)
     set_random_seed(args.seed)
 
@@ -259,7 +307,9 @@ def train(args: argparse.Namespace, argv: list[str]) -> tuple[Any, dict[str, Any
     action_dim = int(np.prod(probe.action_space.shape))
     probe.close()
     algo_kwargs, settings = build_algo_kwargs(args.algo, hp, action_dim)
-    timesteps = int(args.timesteps if args.timesteps is not None else settings.get("n_timesteps", 100_000))
+    timesteps = int(
+        args.timesteps if args.timesteps is not None else settings.get("n_timesteps", 100_000)
+    )
     n_envs = int(args.n_envs if args.n_envs is not None else settings.get("n_envs", 1))
 
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -273,27 +323,60 @@ def train(args: argparse.Namespace, argv: list[str]) -> tuple[Any, dict[str, Any
     eval_env.seed(args.seed)
     if settings["normalize"]:
         venv = VecNormalize(venv, **settings["normalize_kwargs"])
-        eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
-                                **{k: v for k, v in settings["normalize_kwargs"].items() if k not in ("norm_reward", "gamma")})
+        eval_env = VecNormalize(
+            eval_env,
+            training=False,
+            norm_reward=False,
+            **{
+                k: v
+                for k, v in settings["normalize_kwargs"].items()
+                if k not in ("norm_reward", "gamma")
+            },
+        )
 
     cls = getattr(sb3, args.algo.upper())
-    model = cls(settings.get("policy", "MlpPolicy"), venv, seed=args.seed, device="cpu",
-                tensorboard_log=str(run_dir), verbose=args.verbose, **algo_kwargs)
+    model = cls(
+        settings.get("policy", "MlpPolicy"),
+        venv,
+        seed=args.seed,
+        device="cpu",
+        tensorboard_log=str(run_dir),
+        verbose=args.verbose,
+        **algo_kwargs,
+    )
 
     callbacks = []
     if args.checkpoint_freq > 0:
-        callbacks.append(CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(run_dir / "checkpoints"),
-                                            name_prefix=args.algo, save_vecnormalize=settings["normalize"]))
+        callbacks.append(
+            CheckpointCallback(
+                max(args.checkpoint_freq // n_envs, 1),
+                str(run_dir / "checkpoints"),
+                name_prefix=args.algo,
+                save_vecnormalize=settings["normalize"],
+            )
+        )
     if args.eval_freq > 0:
-        callbacks.append(EvalCallback(eval_env, n_eval_episodes=1, eval_freq=max(args.eval_freq // n_envs, 1),
-                                      callback_on_new_best=_save_best_callback(run_dir / "best", args.algo),
-                                      log_path=str(run_dir / "eval"), deterministic=True, verbose=0))
+        callbacks.append(
+            EvalCallback(
+                eval_env,
+                n_eval_episodes=1,
+                eval_freq=max(args.eval_freq // n_envs, 1),
+                callback_on_new_best=_save_best_callback(run_dir / "best", args.algo),
+                log_path=str(run_dir / "eval"),
+                deterministic=True,
+                verbose=0,
+            )
+        )
     if not args.no_progress:
         callbacks.append(_tqdm_callback(timesteps))
 
     t0 = time.perf_counter()
-    model.learn(total_timesteps=timesteps, callback=CallbackList(callbacks), tb_log_name="tb",
-                progress_bar=False)
+    model.learn(
+        total_timesteps=timesteps,
+        callback=CallbackList(callbacks),
+        tb_log_name="tb",
+        progress_bar=False,
+    )
     wall = time.perf_counter() - t0
 
     model_path = out_dir / f"{args.algo}.zip"
@@ -325,38 +408,114 @@ def train(args: argparse.Namespace, argv: list[str]) -> tuple[Any, dict[str, Any
         "env_kwargs": env_kwargs,
         "config": source,
         "hyperparams": hp,
-        "final_eval": {"scenario": "paper", "seed": 0, "return": metrics.get("return"), "metrics": metrics},
+        "final_eval": {
+            "scenario": "paper",
+            "seed": 0,
+            "return": metrics.get("return"),
+            "metrics": metrics,
+        },
         "run_dir": str(run_dir),
-        "versions": {"python": platform.python_version(), "stable_baselines3": sb3.__version__,
-                     "torch": torch.__version__, "gymnasium": gym.__version__, "vehgym": vehgym.__version__},
-        "machine": {"cpus": os.cpu_count(), "threads": args.threads, "platform": platform.platform()},
+        "versions": {
+            "python": platform.python_version(),
+            "stable_baselines3": sb3.__version__,
+            "torch": torch.__version__,
+            "gymnasium": gym.__version__,
+            "vehgym": vehgym.__version__,
+        },
+        "machine": {
+            "cpus": os.cpu_count(),
+            "threads": args.threads,
+            "platform": platform.platform(),
+        },
     }
     (out_dir / f"{args.algo}.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
-    print(f"saved {model_path} ({model.num_timesteps} steps in {wall:.0f} s); paper-scenario return "
-          f"{metrics.get('return', float('nan')):.1f}, failure {metrics.get('failure')}")
+    print(
+        f"saved {model_path} ({model.num_timesteps} steps in {wall:.0f} s); paper-scenario return "
+        f"{metrics.get('return', float('nan')):.1f}, failure {metrics.get('failure')}"
+    )
     return model, record
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n", 1)[1],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0],
+        epilog=__doc__.split("\n\n", 1)[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--env", required=True, help="vehgym env id, e.g. TruckRollover-v0")
     p.add_argument("--algo", required=True, choices=ALGOS)
-    p.add_argument("--timesteps", type=int, default=None, help="total env steps (default: n_timesteps of the config)")
-    p.add_argument("--seed", type=int, default=0, help="seed of torch, numpy and the training envs (env i gets seed + i)")
-    p.add_argument("--n-envs", type=int, default=None, help="parallel training envs (default: n_envs of the config, else 1)")
-    p.add_argument("--vec-env", choices=("auto", "dummy", "subproc"), default="auto",
-                   help="auto (default): DummyVecEnv, faster than subprocesses for these cheap envs; "
-                        "subproc: one process per env")
-    p.add_argument("--scenario", default="random", help="training scenario passed to gym.make (default random)")
-    p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE", help="extra gym.make kwargs (YAML values)")
-    p.add_argument("--conf", type=Path, default=None, help="zoo-format config (default agents/<EnvId>/<algo>.yml)")
-    p.add_argument("--hyperparams", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="override config entries (YAML values), e.g. n_steps=256 learning_rate=1e-3")
-    p.add_argument("--out", type=Path, default=ROOT / "agents", help="output root; files go to <out>/<EnvId>/ (default agents/)")
-    p.add_argument("--run-dir", type=Path, default=ROOT / "runs", help="checkpoints, eval logs and TensorBoard (default runs/)")
-    p.add_argument("--eval-freq", type=int, default=20_000, help="env steps between paper-scenario evaluations (0: off)")
-    p.add_argument("--checkpoint-freq", type=int, default=100_000, help="env steps between checkpoints (0: off)")
+    p.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="total env steps (default: n_timesteps of the config)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of torch, numpy and the training envs (env i gets seed + i)",
+    )
+    p.add_argument(
+        "--n-envs",
+        type=int,
+        default=None,
+        help="parallel training envs (default: n_envs of the config, else 1)",
+    )
+    p.add_argument(
+        "--vec-env",
+        choices=("auto", "dummy", "subproc"),
+        default="auto",
+        help="auto (default): DummyVecEnv, faster than subprocesses for these cheap envs; "
+        "subproc: one process per env",
+    )
+    p.add_argument(
+        "--scenario", default="random", help="training scenario passed to gym.make (default random)"
+    )
+    p.add_argument(
+        "--env-kwargs",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="extra gym.make kwargs (YAML values)",
+    )
+    p.add_argument(
+        "--conf",
+        type=Path,
+        default=None,
+        help="zoo-format config (default agents/<EnvId>/<algo>.yml)",
+    )
+    p.add_argument(
+        "--hyperparams",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override config entries (YAML values), e.g. n_steps=256 learning_rate=1e-3",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=ROOT / "agents",
+        help="output root; files go to <out>/<EnvId>/ (default agents/)",
+    )
+    p.add_argument(
+        "--run-dir",
+        type=Path,
+        default=ROOT / "runs",
+        help="checkpoints, eval logs and TensorBoard (default runs/)",
+    )
+    p.add_argument(
+        "--eval-freq",
+        type=int,
+        default=20_000,
+        help="env steps between paper-scenario evaluations (0: off)",
+    )
+    p.add_argument(
+        "--checkpoint-freq",
+        type=int,
+        default=100_000,
+        help="env steps between checkpoints (0: off)",
+    )
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (0, 1, 2)")

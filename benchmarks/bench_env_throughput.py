@@ -44,7 +44,9 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
-    cases = {f"{eid} (vehgym)": (lambda e=eid: gym.make(e, scenario="random")) for eid in vehgym.ENV_IDS}
+    cases = {
+        f"{eid} (vehgym)": (lambda e=eid: gym.make(e, scenario="random")) for eid in vehgym.ENV_IDS
+    }
     cases["Pendulum-v1 (gymnasium)"] = lambda: gym.make("Pendulum-v1")
     try:
         import highway_env  # noqa: F401

@@ -76,7 +76,11 @@ def run(backend: str, steps: int, warmup: int, seed: int) -> dict:
     for t in range(steps):
         sol = mpc.solve(x, u, ref[t + 1 : t + 1 + HP], dist[t : t + HP])
         du = sol.u0 - u
-        if np.any(np.abs(sol.u0) >= 1.0 - 1e-7) or np.any(np.abs(du) >= 0.2 - 1e-7) or np.any(sol.slack > 1e-7):
+        if (
+            np.any(np.abs(sol.u0) >= 1.0 - 1e-7)
+            or np.any(np.abs(du) >= 0.2 - 1e-7)
+            or np.any(sol.slack > 1e-7)
+        ):
             n_active += 1
         u = sol.u0
         x = model.A @ x + model.B @ u + model.Bd @ dist[t]
@@ -117,7 +121,9 @@ def main() -> None:
         f"{r0['n_con']} constraint rows; {args.steps} closed-loop solves "
         f"(first {args.warmup} excluded from timings)"
     )
-    print(f"{'backend':8s} {'solve p50':>10s} {'p99':>8s} {'max':>8s} {'| QP p50':>9s} {'p99':>8s}  (ms)")
+    print(
+        f"{'backend':8s} {'solve p50':>10s} {'p99':>8s} {'max':>8s} {'| QP p50':>9s} {'p99':>8s}  (ms)"
+    )
     for r in res:
         print(
             f"{r['backend']:8s} {r['wall_p50']:10.3f} {r['wall_p99']:8.3f} {r['wall_max']:8.3f} "

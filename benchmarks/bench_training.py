@@ -56,17 +56,27 @@ def main() -> None:
     import vehgym
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--env", action="append", choices=vehgym.ENV_IDS, help="env id (repeatable; default all with a ppo.yml)")
+    ap.add_argument(
+        "--env",
+        action="append",
+        choices=vehgym.ENV_IDS,
+        help="env id (repeatable; default all with a ppo.yml)",
+    )
     ap.add_argument("--steps", type=int, default=32768)
     ap.add_argument("--repeats", type=int, default=1)
     args = ap.parse_args()
     envs = args.env or [e for e in vehgym.ENV_IDS if (ROOT / "agents" / e / "ppo.yml").exists()]
-    cases = [("1 proc x1 (DummyVecEnv)", 1, "dummy"), ("1 proc x8 (DummyVecEnv)", 8, "dummy"),
-             ("2 proc x2 (SubprocVecEnv)", 2, "subproc")]
+    cases = [
+        ("1 proc x1 (DummyVecEnv)", 1, "dummy"),
+        ("1 proc x8 (DummyVecEnv)", 8, "dummy"),
+        ("2 proc x2 (SubprocVecEnv)", 2, "subproc"),
+    ]
     print(f"{'env':20s} {'case':28s} {'PPO env steps/s':>16s}")
     for env_id in envs:
         for label, n, kind in cases:
-            rates = [steps_per_second(env_id, n, kind, args.steps, seed=r) for r in range(args.repeats)]
+            rates = [
+                steps_per_second(env_id, n, kind, args.steps, seed=r) for r in range(args.repeats)
+            ]
             print(f"{env_id:20s} {label:28s} {statistics.median(rates):16,.0f}", flush=True)
 
 

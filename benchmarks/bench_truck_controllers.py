@@ -26,10 +26,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
-    policies = {name: (lambda n=name: make(n, "TruckRollover-v0")) for name in available("TruckRollover-v0")}
-    policies["mpc (osqp)"] = lambda: TruckMPC(dataclasses.replace(TruckMPCDesign(), backend="osqp"), name="mpc-osqp")
-    policies["ars-mpc (osqp)"] = lambda: TruckMPC(dataclasses.replace(TruckMPCDesign(), backend="osqp", braking=False))
-    print(f"{'policy':18s} {'step p50':>9s} {'step p99':>9s} {'solve p50':>10s} {'solve p99':>10s} {'solve max':>10s}  (ms)")
+    policies = {
+        name: (lambda n=name: make(n, "TruckRollover-v0")) for name in available("TruckRollover-v0")
+    }
+    policies["mpc (osqp)"] = lambda: TruckMPC(
+        dataclasses.replace(TruckMPCDesign(), backend="osqp"), name="mpc-osqp"
+    )
+    policies["ars-mpc (osqp)"] = lambda: TruckMPC(
+        dataclasses.replace(TruckMPCDesign(), backend="osqp", braking=False)
+    )
+    print(
+        f"{'policy':18s} {'step p50':>9s} {'step p99':>9s} {'solve p50':>10s} {'solve p99':>10s} {'solve max':>10s}  (ms)"
+    )
     for name, factory in policies.items():
         steps, solves = [], []
         for r in range(args.repeats):
@@ -41,8 +49,10 @@ def main() -> None:
                 solves.append(np.asarray(ctrl._times[:: ctrl._every]) * 1e3)
         st = np.concatenate(steps)
         so = np.concatenate(solves) if solves else np.array([np.nan])
-        print(f"{name:18s} {np.percentile(st, 50):9.4f} {np.percentile(st, 99):9.4f} "
-              f"{np.percentile(so, 50):10.4f} {np.percentile(so, 99):10.4f} {np.max(so):10.4f}")
+        print(
+            f"{name:18s} {np.percentile(st, 50):9.4f} {np.percentile(st, 99):9.4f} "
+            f"{np.percentile(so, 50):10.4f} {np.percentile(so, 99):10.4f} {np.max(so):10.4f}"
+        )
 
 
 if __name__ == "__main__":

@@ -52,6 +52,7 @@ def main() -> None:
                 x = ws.quarter_car_step_kernel(x, cmds[i], DT, n_sub, p)
                 if x[0] < 2.0:
                     x = x0
+
         return run
 
     def qc_wrapper(k):
@@ -103,12 +104,18 @@ def main() -> None:
     for n_sub in (5, 10, 20, 40):
         tag = " (default)" if n_sub == ws.DEFAULT_N_SUBSTEPS else ""
         us = _median_us(qc_kernel(n_sub), n, r)
-        print(f"  quarter car kernel, {n_sub:2d} RK4 substeps{tag:10s}: {us:8.2f} us/step "
-              f"({1e6 / us:9.0f} steps/s)")
+        print(
+            f"  quarter car kernel, {n_sub:2d} RK4 substeps{tag:10s}: {us:8.2f} us/step "
+            f"({1e6 / us:9.0f} steps/s)"
+        )
     us = _median_us(qc_wrapper, n, r)
-    print(f"  step_quarter_car wrapper (default substeps)    : {us:8.2f} us/step ({1e6 / us:9.0f} steps/s)")
+    print(
+        f"  step_quarter_car wrapper (default substeps)    : {us:8.2f} us/step ({1e6 / us:9.0f} steps/s)"
+    )
     us = _median_us(hc_kernel, n, r)
-    print(f"  half car kernel (default substeps)             : {us:8.2f} us/step ({1e6 / us:9.0f} steps/s)")
+    print(
+        f"  half car kernel (default substeps)             : {us:8.2f} us/step ({1e6 / us:9.0f} steps/s)"
+    )
     us = _median_us(qc_batch, n, r)  # n env-steps in n // N batched calls
     print(f"  quarter car batch kernel, {N} envs, per env-step: {us:8.2f} us")
     m = max(n // 100, 50)

@@ -61,7 +61,9 @@ def episode(controller: str, **kw) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--v0", type=float, default=None, help="initial speed, m/s (default: scenario's)")
+    ap.add_argument(
+        "--v0", type=float, default=None, help="initial speed, m/s (default: scenario's)"
+    )
     ap.add_argument("--actuator", default="lagged", choices=["lagged", "ideal"])
     ap.add_argument("--model", default="quarter-car", choices=["quarter-car", "half-car"])
     ap.add_argument("--csv", default=None, help="also write the rows to this CSV file")
@@ -75,15 +77,21 @@ def main() -> None:
     for name in baselines.available(ENV_ID):
         for c in cases:
             rows.append(episode(name, **c, **kw))
-    head = f"{'controller':20s} {'case':12s} {'dist m':>8s} {'ideal m':>8s} {'locked m':>8s} {'/ideal':>7s} " \
-           f"{'/locked':>7s} {'peak λ':>7s} {'λ rmse':>7s} {'lock s':>6s} {'ms/step':>7s}"
-    print(f"WheelSlip-v0 stopping distances to u_stop = 2 m/s, model = {args.model}, actuator = {args.actuator}")
+    head = (
+        f"{'controller':20s} {'case':12s} {'dist m':>8s} {'ideal m':>8s} {'locked m':>8s} {'/ideal':>7s} "
+        f"{'/locked':>7s} {'peak λ':>7s} {'λ rmse':>7s} {'lock s':>6s} {'ms/step':>7s}"
+    )
+    print(
+        f"WheelSlip-v0 stopping distances to u_stop = 2 m/s, model = {args.model}, actuator = {args.actuator}"
+    )
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['controller']:20s} {r['case']:12s} {r['distance']:8.2f} {r['ideal']:8.2f} {r['locked']:8.2f} "
-              f"{r['vs_ideal']:7.3f} {r['vs_locked']:7.3f} {r['peak_slip']:7.3f} {r['slip_rmse']:7.4f} "
-              f"{r['locked_s']:6.2f} {r['ms_p50']:7.3f}")
+        print(
+            f"{r['controller']:20s} {r['case']:12s} {r['distance']:8.2f} {r['ideal']:8.2f} {r['locked']:8.2f} "
+            f"{r['vs_ideal']:7.3f} {r['vs_locked']:7.3f} {r['peak_slip']:7.3f} {r['slip_rmse']:7.4f} "
+            f"{r['locked_s']:6.2f} {r['ms_p50']:7.3f}"
+        )
     if args.csv:
         with open(args.csv, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(rows[0]))

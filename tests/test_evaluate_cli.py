@@ -25,8 +25,19 @@ def test_help_and_bad_arguments_exit_codes(capsys):
 
 
 def test_small_run_writes_table_csv_json_and_plot(tmp_path, capsys):
-    rc = evaluate.main(["--env", "TruckRollover-v0", "--policies", "none,feedback", "--seeds", "2",
-                        "--out", str(tmp_path), "--quiet"])
+    rc = evaluate.main(
+        [
+            "--env",
+            "TruckRollover-v0",
+            "--policies",
+            "none,feedback",
+            "--seeds",
+            "2",
+            "--out",
+            str(tmp_path),
+            "--quiet",
+        ]
+    )
     assert rc == 0
     out = capsys.readouterr().out
     assert "TruckRollover-v0" in out and "feedback" in out
@@ -34,6 +45,9 @@ def test_small_run_writes_table_csv_json_and_plot(tmp_path, capsys):
     rows = json.loads((folder / "summary.json").read_text())
     by = {(r["policy"], r["scenario"]): r for r in rows}
     assert by[("none", "paper")]["failure"] == 1.0 and by[("feedback", "paper")]["failure"] == 0.0
-    assert by[("feedback", "random")]["episodes"] == 2.0 and "return_ci95" in by[("feedback", "random")]
+    assert (
+        by[("feedback", "random")]["episodes"] == 2.0
+        and "return_ci95" in by[("feedback", "random")]
+    )
     assert len((folder / "episodes.csv").read_text().splitlines()) == 1 + 2 * 3
     assert (folder / "paper.png").stat().st_size > 20_000

@@ -81,7 +81,9 @@ def double_integrator(Ts=0.1):
 
 
 def di_config(**kw):
-    base = dict(Hp=20, Hc=5, Q=[1.0], R_du=[0.1], u_min=[-1.0], u_max=[1.0], du_min=[-0.2], du_max=[0.2])
+    base = dict(
+        Hp=20, Hc=5, Q=[1.0], R_du=[0.1], u_min=[-1.0], u_max=[1.0], du_min=[-0.2], du_max=[0.2]
+    )
     base.update(kw)
     return MPCConfig(**base)
 
@@ -207,7 +209,9 @@ def independent_problem(model, kw, args, hard_outputs=False):
     Rdb = np.kron(np.eye(Hc), np.diag(kw["R_du"]))
     Rub = np.kron(np.eye(Hp), np.diag(kw["R_u"]))
     r = args["r_preview"].ravel()
-    y_min = np.full(model.ny, -np.inf) if kw.get("y_min") is None else np.asarray(kw["y_min"], float)
+    y_min = (
+        np.full(model.ny, -np.inf) if kw.get("y_min") is None else np.asarray(kw["y_min"], float)
+    )
     y_max = np.full(model.ny, np.inf) if kw.get("y_max") is None else np.asarray(kw["y_max"], float)
     ymin, ymax = np.tile(y_min, Hp), np.tile(y_max, Hp)
     out_of = np.tile(np.arange(model.ny), Hp)
@@ -219,7 +223,13 @@ def independent_problem(model, kw, args, hard_outputs=False):
         dU, s = z[: Hc * nu], z[Hc * nu :]
         E = Y0 + G @ dU - r
         W = U0 + GU @ dU
-        return E @ Qb @ E + dU @ Rdb @ dU + W @ Rub @ W + kw["slack_l1"] * s.sum() + kw["slack_l2"] * s @ s
+        return (
+            E @ Qb @ E
+            + dU @ Rdb @ dU
+            + W @ Rub @ W
+            + kw["slack_l1"] * s.sum()
+            + kw["slack_l2"] * s @ s
+        )
 
     def jac(z):
         dU, s = z[: Hc * nu], z[Hc * nu :]
@@ -232,7 +242,10 @@ def independent_problem(model, kw, args, hard_outputs=False):
     Tc = np.kron(np.tril(np.ones((Hc, Hc))), np.eye(nu))
     for k in range(Hc * nu):
         i = k % nu
-        for sign, bound in ((1, kw["u_min"][i] - args["u_prev"][i]), (-1, -(kw["u_max"][i] - args["u_prev"][i]))):
+        for sign, bound in (
+            (1, kw["u_min"][i] - args["u_prev"][i]),
+            (-1, -(kw["u_max"][i] - args["u_prev"][i])),
+        ):
             rows.append(np.concatenate([sign * Tc[k], np.zeros(ns)]))
             lb.append(bound)
         for sign, bound in ((1, kw["du_min"][i]), (-1, -kw["du_max"][i])):
@@ -301,15 +314,21 @@ def test_backends_agree_on_random_constrained_problems():
         dU = np.diff(np.vstack([args["u_prev"], U]), axis=0)
         tol = 1e-7
         assert np.all(U >= ulo - 1e-9) and np.all(U <= uhi + 1e-9)
-        assert np.all(dU >= np.array(kw["du_min"]) - 1e-9) and np.all(dU <= np.array(kw["du_max"]) + 1e-9)
+        assert np.all(dU >= np.array(kw["du_min"]) - 1e-9) and np.all(
+            dU <= np.array(kw["du_max"]) + 1e-9
+        )
         n_active["u"] += int(np.sum((np.abs(U - ulo) < tol) | (np.abs(U - uhi) < tol)))
-        n_active["du"] += int(np.sum((np.abs(dU - kw["du_min"]) < tol) | (np.abs(dU - kw["du_max"]) < tol)))
+        n_active["du"] += int(
+            np.sum((np.abs(dU - kw["du_min"]) < tol) | (np.abs(dU - kw["du_max"]) < tol))
+        )
         n_active["slack"] += int(np.sum(sd.slack > 1e-6))
         y0max = kw["y_max"][0]
         if sd.slack[0] < 1e-9:
             n_active["y_at_bound"] += int(np.sum(np.abs(sd.Y_pred[:, 0] - y0max) < 1e-6))
         else:
-            n_active["y_at_bound_plus_slack"] += int(np.sum(np.abs(sd.Y_pred[:, 0] - y0max - sd.slack[0]) < 1e-6))
+            n_active["y_at_bound_plus_slack"] += int(
+                np.sum(np.abs(sd.Y_pred[:, 0] - y0max - sd.slack[0]) < 1e-6)
+            )
 
         # independent certificate of optimality and of the reported cost
         J_ind = assert_kkt_optimal(sd, model, kw, args)
@@ -345,7 +364,9 @@ def test_exact_penalty_recovers_hard_constrained_optimum():
     model, kw, args = constrained_case(1)
     kw = dict(kw, slack_l1=1e4)
     # a bound the inputs can satisfy: slightly below the peak of the unconstrained optimum
-    sol_free = LinearMPC(model, MPCConfig(**dict(kw, y_min=None, y_max=None), backend="daqp")).solve(**args)
+    sol_free = LinearMPC(
+        model, MPCConfig(**dict(kw, y_min=None, y_max=None), backend="daqp")
+    ).solve(**args)
     y_cap = float(sol_free.Y_pred[:, 0].max()) - 0.05
     kw = dict(kw, y_min=None, y_max=[y_cap, np.inf])
     for b in BACKENDS:
@@ -498,7 +519,9 @@ def test_forced_failure_uses_shifted_plan_then_holds(backend, monkeypatch):
     # NaN from a solver that claims success and an exception are both caught
     n = mpc.n_var
     monkeypatch.setattr(
-        mpc._backend, "solve", lambda f, l, u, w: _QPResult(np.full(n, np.nan), "solved", True, 1, 0.0)
+        mpc._backend,
+        "solve",
+        lambda f, l, u, w: _QPResult(np.full(n, np.nan), "solved", True, 1, 0.0),
     )
     assert mpc.solve(x0, u_prev, r).status == "nan_solution"
 
@@ -584,7 +607,9 @@ def test_model_and_dimension_validation():
     with pytest.raises(ValueError):
         LinearModel(A=A, B=np.ones((2, 1)), C=np.ones((1, 3)))
     with pytest.raises(ValueError):
-        LinearModel(A=A, B=np.ones((2, 1)), C=np.ones((1, 2)), Bd=np.ones((2, 2)), Dd=np.ones((1, 3)))
+        LinearModel(
+            A=A, B=np.ones((2, 1)), C=np.ones((1, 2)), Bd=np.ones((2, 2)), Dd=np.ones((1, 3))
+        )
     with pytest.raises(ValueError):
         LinearModel(A=np.array([[np.nan, 0], [0, 1]]), B=np.ones((2, 1)), C=np.ones((1, 2)))
     model = double_integrator()

@@ -10,7 +10,9 @@ def test_wheel_slip_figures(tmp_path):
     assert set(peaks) == {"dry_asphalt", "wet_asphalt", "cobblestone", "snow"}
     eq = figure_equilibria(tmp_path / "eq.png", T_b=600.0)
     assert list(eq.values()) == pytest.approx([0.109, 0.238], abs=1e-3)  # spec §2.4
-    assert (tmp_path / "mu.png").stat().st_size > 10_000 and (tmp_path / "eq.png").stat().st_size > 10_000
+    assert (tmp_path / "mu.png").stat().st_size > 10_000 and (
+        tmp_path / "eq.png"
+    ).stat().st_size > 10_000
 
 
 def test_empc_paper_figures(tmp_path):

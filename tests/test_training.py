@@ -15,8 +15,8 @@ import vehgym
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("yaml")
 
-from vehgym.baselines import ZeroController  # noqa: E402
 from vehgym.agents import AGENTS_DIR, load_agent, shipped_agents  # noqa: E402
+from vehgym.baselines import ZeroController  # noqa: E402
 from vehgym.evaluation import METRIC_SPECS, rollout  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -33,11 +33,33 @@ SHORT = {
 ENV_IDS = [e for e in vehgym.ENV_IDS if e in METRIC_SPECS]
 
 
-def _short_run(tmp_path: Path, env_id: str, algo: str, seed: int = 0, steps: int = 256, tag: str = "a"):
+def _short_run(
+    tmp_path: Path, env_id: str, algo: str, seed: int = 0, steps: int = 256, tag: str = "a"
+):
     out, runs = tmp_path / f"agents_{tag}", tmp_path / f"runs_{tag}"
-    argv = ["--env", env_id, "--algo", algo, "--timesteps", str(steps), "--seed", str(seed), "--n-envs", "1",
-            "--out", str(out), "--run-dir", str(runs), "--eval-freq", "128", "--checkpoint-freq", "128",
-            "--no-progress", "--hyperparams", *SHORT[algo]]
+    argv = [
+        "--env",
+        env_id,
+        "--algo",
+        algo,
+        "--timesteps",
+        str(steps),
+        "--seed",
+        str(seed),
+        "--n-envs",
+        "1",
+        "--out",
+        str(out),
+        "--run-dir",
+        str(runs),
+        "--eval-freq",
+        "128",
+        "--checkpoint-freq",
+        "128",
+        "--no-progress",
+        "--hyperparams",
+        *SHORT[algo],
+    ]
     model, record = train_script.train(train_script.parse_args(argv), argv)
     return model, record, out / env_id, runs
 
@@ -58,9 +80,14 @@ def test_short_training_saves_reloads_and_evaluates(tmp_path, env_id, algo):
     assert list((run / "checkpoints").glob("*.zip")) and (run / "eval" / "evaluations.npz").exists()
     assert list(run.glob("tb_*"))
     best = run / "best" / f"{algo}.zip"  # best on the paper scenario, with its normalization stats
-    assert best.exists() and load_agent(best).predict(np.zeros(model.observation_space.shape, np.float32))[0].shape
+    assert (
+        best.exists()
+        and load_agent(best).predict(np.zeros(model.observation_space.shape, np.float32))[0].shape
+    )
     assert sorted(p.name for p in folder.iterdir()) == sorted(
-        [f"{algo}.zip", f"{algo}.json"] + ([f"{algo}_vecnormalize.pkl"] if (folder / f"{algo}_vecnormalize.pkl").exists() else []))
+        [f"{algo}.zip", f"{algo}.json"]
+        + ([f"{algo}_vecnormalize.pkl"] if (folder / f"{algo}_vecnormalize.pkl").exists() else [])
+    )
 
     policy = load_agent(zip_path)
     env = gym.make(env_id, scenario="paper")
@@ -119,7 +146,10 @@ def _shipped():
     return [(env_id, name) for env_id in ENV_IDS for name in shipped_agents(env_id)]
 
 
-@pytest.mark.parametrize("env_id,name", _shipped() or [pytest.param(None, None, marks=pytest.mark.skip("no agents shipped"))])
+@pytest.mark.parametrize(
+    "env_id,name",
+    _shipped() or [pytest.param(None, None, marks=pytest.mark.skip("no agents shipped"))],
+)
 def test_shipped_agent_runs_and_beats_zero_action_on_safety(env_id, name):
     spec = METRIC_SPECS[env_id]
     policy = shipped_agents(env_id)[name]()

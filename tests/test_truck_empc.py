@@ -61,10 +61,17 @@ def test_law_matches_exact_qp_wherever_it_answers(paper):
     nu, Hp = 3, EMPC_DESIGN.Hp
     b = 6 + nu + 2 * Hp
     box[:, b:] = held_out[rng.integers(0, len(held_out), 1000)][:, b:]  # consistent input bounds
-    near = held_out[rng.integers(0, len(held_out), 1000)] + rng.normal(size=(1000, lo.size)) * 0.02 * (hi - lo)
+    near = held_out[rng.integers(0, len(held_out), 1000)] + rng.normal(
+        size=(1000, lo.size)
+    ) * 0.02 * (hi - lo)
     near[:, b:] = held_out[rng.integers(0, len(held_out), 1000)][:, b:]
     coverage = {}
-    for name, pts in (("paper closed loop", closed_loop), ("held-out closed loop", held_out), ("box", box), ("near", near)):
+    for name, pts in (
+        ("paper closed loop", closed_loop),
+        ("held-out closed loop", held_out),
+        ("box", box),
+        ("near", near),
+    ):
         answered, worst = 0, 0.0
         for th in pts:
             du, j = law.evaluate(th)
@@ -110,5 +117,7 @@ def test_speed_scheduled_law_follows_the_scenario_speed():
     ep = rollout(env, ctrl, seed=1017, policy_name="empc")
     assert ctrl.design.v_design == 16.5
     assert ep.metrics["failure"] == 0 and ctrl.stats()["coverage"] > 0.9
-    fixed = rollout(gym.make("TruckRollover-v0", scenario="random"), TruckMPC(EMPC_DESIGN), seed=1017)
+    fixed = rollout(
+        gym.make("TruckRollover-v0", scenario="random"), TruckMPC(EMPC_DESIGN), seed=1017
+    )
     assert fixed.metrics["rollover"] == 1.0

@@ -6,8 +6,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from vehgym.envs.truck_rollover import OBS_INDEX, OBS_NAMES
 from vehgym.baselines import make
+from vehgym.envs.truck_rollover import OBS_INDEX, OBS_NAMES
 from vehgym.envs.truck_scenarios import TruckScenario
 
 
@@ -25,7 +25,9 @@ def test_observation_preview_comes_from_the_scenario():
     u = env.unwrapped
     assert len(OBS_NAMES) == env.observation_space.shape[0]
     # at t = 0 the 0.3 s preview already sees the 0.5 s lane-change step and the 2 s steer step ahead
-    assert obs[OBS_INDEX["y_ref_rel_1"]] == 0.0 and obs[OBS_INDEX["y_ref_rel_2"]] == pytest.approx(10.0)
+    assert obs[OBS_INDEX["y_ref_rel_1"]] == 0.0 and obs[OBS_INDEX["y_ref_rel_2"]] == pytest.approx(
+        10.0
+    )
     assert obs[OBS_INDEX["delta_f_preview_5"]] == 0.0
     for _ in range(50):  # t = 1.0 s: the steer step is 1.0 s ahead
         obs, *_ = env.step(np.zeros(3))
@@ -66,7 +68,9 @@ def test_reward_is_minus_scaled_stage_cost():
         _, r, _, _, info = env.step(np.zeros(3))
     c = env.unwrapped.cost
     assert r == pytest.approx(-min(info["stage_cost"] / c.cost_scale, c.cost_cap))
-    assert info["stage_cost"] == pytest.approx(c.q_y * info["lateral_error"] ** 2 + c.q_ltr * info["ltr"] ** 2)
+    assert info["stage_cost"] == pytest.approx(
+        c.q_y * info["lateral_error"] ** 2 + c.q_ltr * info["ltr"] ** 2
+    )
 
 
 def test_holding_a_brake_costs_every_step():
@@ -89,15 +93,18 @@ def test_action_map_documented_limits():
     assert info["brake_torque_rl"] == 0.0 and info["brake_torque_rr"] == pytest.approx(10000.0)
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    ({"params": {"m": -5.0}}, "m must be > 0"),
-    ({"params": {"mu": 0.0}}, "mu must be > 0"),
-    ({"params": {"mass": 1.0}}, "unknown argument"),
-    ({"dt": 0.0}, "dt must be"),
-    ({"scenario": "moon"}, "unknown scenario"),
-    ({"cost": {"q_y": -1.0}}, "q_y"),
-    ({"param_randomization": 0.9}, "param_randomization"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"params": {"m": -5.0}}, "m must be > 0"),
+        ({"params": {"mu": 0.0}}, "mu must be > 0"),
+        ({"params": {"mass": 1.0}}, "unknown argument"),
+        ({"dt": 0.0}, "dt must be"),
+        ({"scenario": "moon"}, "unknown scenario"),
+        ({"cost": {"q_y": -1.0}}, "q_y"),
+        ({"param_randomization": 0.9}, "param_randomization"),
+    ],
+)
 def test_impossible_arguments_fail_at_make(kwargs, match):
     with pytest.raises(ValueError, match=match):
         gym.make("TruckRollover-v0", **kwargs)

@@ -1,10 +1,9 @@
 """The env's RK4 (1 ms sub-steps) against scipy's Radau at rtol 1e-9 on the same equations."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-
-import gymnasium as gym
 
 from vehgym.models import truck as tm
 
@@ -37,16 +36,24 @@ def _radau(x0, ds, us, P, dt):
     x = x0.copy()
     for d, u in zip(ds, us):
         D, U = d[None, :], u[None, :]
-        sol = solve_ivp(lambda t, y: tm.deriv_batch(y[None, :], U, D, P)[0][0], (0.0, dt), x,
-                        method="Radau", rtol=1e-9, atol=1e-9)
+        sol = solve_ivp(
+            lambda t, y: tm.deriv_batch(y[None, :], U, D, P)[0][0],
+            (0.0, dt),
+            x,
+            method="Radau",
+            rtol=1e-9,
+            atol=1e-9,
+        )
         assert sol.success
         x = sol.y[:, -1]
         xs.append(x)
     return np.array(xs)
 
 
-@pytest.mark.parametrize("scenario,steps,random_actions",
-                         [("paper", None, False), ("benign", 400, False), ("benign", 200, True)])
+@pytest.mark.parametrize(
+    "scenario,steps,random_actions",
+    [("paper", None, False), ("benign", 400, False), ("benign", 200, True)],
+)
 def test_rk4_matches_radau(scenario, steps, random_actions):
     xs, ds, us, P, dt = _env_trajectory(scenario, steps, random_actions)
     ref = _radau(xs[0], ds, us, P, dt)

@@ -54,7 +54,10 @@ def test_infeasible_ltr_band_keeps_running_on_soft_constraint():
     assert ep.metrics["steps"] > 0
     assert ctrl.last_solution.slack.max() >= 0.0
     s = ctrl.stats()
-    assert s["qp_n_solves"] > 0 and s["qp_n_solves"] == s.get("qp_n_status_solved", 0) + s["qp_n_fallback"]
+    assert (
+        s["qp_n_solves"] > 0
+        and s["qp_n_solves"] == s.get("qp_n_status_solved", 0) + s["qp_n_fallback"]
+    )
 
 
 def test_forced_solver_failure_falls_back_and_is_counted(monkeypatch):

@@ -37,7 +37,12 @@ def test_mirroring_the_steer_mirrors_the_response(steer_deg):
     Fw, Mw = tm.wind_force_moment(10.0, P)
 
     def d(sign):
-        return lambda t: [sign * math.radians(steer_deg) * (t >= 1.0), sign * Fw * (t >= 0.5), sign * Mw * (t >= 0.5), 15.0]
+        return lambda t: [
+            sign * math.radians(steer_deg) * (t >= 1.0),
+            sign * Fw * (t >= 0.5),
+            sign * Mw * (t >= 0.5),
+            15.0,
+        ]
 
     xp, ap = simulate(d(+1), 4.0)
     xm, am = simulate(d(-1), 4.0)
@@ -49,7 +54,9 @@ def test_mirroring_the_steer_mirrors_the_response(steer_deg):
     assert np.max(np.abs(xp[:, i] - xm[:, i])) <= 1e-12 * 15
     for name in ("ltr_dynamic", "ltr_force", "a_y"):
         j = tm.AUX_NAMES.index(name)
-        assert np.max(np.abs(ap[:, j] + am[:, j])) <= 1e-12 * max(np.max(np.abs(ap[:, j])), 1e-12), name
+        assert np.max(np.abs(ap[:, j] + am[:, j])) <= 1e-12 * max(
+            np.max(np.abs(ap[:, j])), 1e-12
+        ), name
     # left and right wheels swap roles
     assert np.allclose(xp[:, 8], xm[:, 9], rtol=0, atol=1e-9)
 
@@ -75,10 +82,10 @@ def test_ltr_force_ratio_agrees_with_dynamic_formula_in_steady_turn():
 def test_positive_steer_turns_left_and_rolls_body_outward():
     _, auxs = simulate(lambda t: [math.radians(2.0), 0.0, 0.0, 15.0], 3.0)
     xs, _ = simulate(lambda t: [math.radians(2.0), 0.0, 0.0, 15.0], 3.0)
-    assert xs[-1, 5] > 0 and xs[-1, 3] > 0          # yaw rate and Y to the left
-    assert xs[-1, 6] > 0                            # φ > 0: body rolls toward -y (spec §2.2 note)
+    assert xs[-1, 5] > 0 and xs[-1, 3] > 0  # yaw rate and Y to the left
+    assert xs[-1, 6] > 0  # φ > 0: body rolls toward -y (spec §2.2 note)
     fz = auxs[-1, :4]
-    assert fz[1] > fz[0] and fz[3] > fz[2]          # outer (right) wheels carry more load
+    assert fz[1] > fz[0] and fz[3] > fz[2]  # outer (right) wheels carry more load
 
 
 def test_uncontrolled_paper_scenario_lifts_wheels_after_the_steer_step():
@@ -92,8 +99,8 @@ def test_uncontrolled_paper_scenario_lifts_wheels_after_the_steer_step():
         if term or trunc:
             break
     ltr, t = np.abs(np.array(ltr)), np.array(t)
-    assert term and info["rollover"] == 1.0          # Fig. 5: one side's tires off the ground
-    assert np.max(ltr[t < 2.0]) < 0.2                 # nothing happens before the steer step
+    assert term and info["rollover"] == 1.0  # Fig. 5: one side's tires off the ground
+    assert np.max(ltr[t < 2.0]) < 0.2  # nothing happens before the steer step
     first = t[np.argmax(ltr >= 1.0)]
     assert 2.0 < first < 3.0
     assert info["yaw_rate"] > info["yaw_rate_limit"]  # yaw stability lost too
@@ -107,12 +114,12 @@ def test_linear_model_total_mass_reproduces_printed_equations():
     assert lin.A[0, 0] == pytest.approx(-(Cf + Cr) * J / (m * Ixx * v))
     assert lin.A[0, 2] == pytest.approx((Cr * P.l_r - Cf * P.l_f) * J / (m * Ixx * v) - v)
     assert lin.A[0, 5] == pytest.approx(h * (m * P.g * h - P.k_phi) / Ixx)
-    assert lin.B[0, 0] == pytest.approx(Cr * J / (m * Ixx))      # A2: + sign
+    assert lin.B[0, 0] == pytest.approx(Cr * J / (m * Ixx))  # A2: + sign
     assert lin.B[2, 1] == pytest.approx(P.t_w / (2 * P.I_zz))
     assert lin.A[4, 5] == pytest.approx((m * P.g * h - P.k_phi) / Ixx)
     assert lin.B[4, 0] == pytest.approx(Cr * h / Ixx)
     assert lin.B_d[4, 0] == pytest.approx(Cf * h / Ixx)
-    assert lin.A[1, 3] == v and lin.A[1, 0] == 1.0               # A12
+    assert lin.A[1, 3] == v and lin.A[1, 0] == 1.0  # A12
 
 
 def test_bad_parameters_raise():

@@ -58,9 +58,17 @@ def settled_slip_error(infos, settle=0.5):
 def test_spaces_and_named_observation():
     env = gym.make(ENV_ID)
     u = env.unwrapped
-    assert env.action_space.shape == (1,) and env.action_space.low[0] == -1 and env.action_space.high[0] == 1
-    assert u.observation_space.shape == (len(OBS_NAMES),) and u.observation_space.dtype == np.float32
-    assert np.all(np.isfinite(u.observation_space.low)) and np.all(np.isfinite(u.observation_space.high))
+    assert (
+        env.action_space.shape == (1,)
+        and env.action_space.low[0] == -1
+        and env.action_space.high[0] == 1
+    )
+    assert (
+        u.observation_space.shape == (len(OBS_NAMES),) and u.observation_space.dtype == np.float32
+    )
+    assert np.all(np.isfinite(u.observation_space.low)) and np.all(
+        np.isfinite(u.observation_space.high)
+    )
     # the road (surface / friction) is not observed
     assert not any("mu" in n or "surface" in n or "friction" in n for n in OBS_NAMES)
     obs, info = env.reset(seed=0)
@@ -102,9 +110,12 @@ def test_reward_terms_and_termination_info():
     assert info["speed"] < 2.0
     # with only the distance term, the return is minus the distance travelled
     assert ret == pytest.approx(-info["distance"])
-    assert math.isfinite(info["stopping_distance"]) and info["stopping_distance"] <= info["distance"]
+    assert (
+        math.isfinite(info["stopping_distance"]) and info["stopping_distance"] <= info["distance"]
+    )
     assert info["stopping_time"] > 0 and info["distance_ratio"] == pytest.approx(
-        info["stopping_distance"] / info["ideal_distance"])
+        info["stopping_distance"] / info["ideal_distance"]
+    )
     assert all(type(v) is float for v in info.values())
 
 
@@ -138,7 +149,9 @@ def test_stopping_distance_bounds():
     assert sc.ideal_distance(2.0, G) == pytest.approx(10 + (v2 - 4.0) / (2 * bk.SNOW.mu_max * G))
     # a stop that ends inside the first segment ignores the later ones
     seg = ((0.0, bk.DRY_ASPHALT), (1000.0, bk.SNOW))
-    assert stopping_distance_bound(20.0, 2.0, seg, G) == pytest.approx((400 - 4) / (2 * bk.DRY_ASPHALT.mu_max * G))
+    assert stopping_distance_bound(20.0, 2.0, seg, G) == pytest.approx(
+        (400 - 4) / (2 * bk.DRY_ASPHALT.mu_max * G)
+    )
 
 
 # ------------------------------------------------------------------ controllers
@@ -159,8 +172,11 @@ def test_open_loop_paper_scenario_locks_the_wheel():
 
 
 @pytest.mark.parametrize("controller", SLIP_CONTROLLERS)
-@pytest.mark.parametrize("case", [{"surface": s} for s in SURFACES] + [{"scenario": "mu-jump"}],
-                         ids=[*SURFACES, "mu-jump"])
+@pytest.mark.parametrize(
+    "case",
+    [{"surface": s} for s in SURFACES] + [{"scenario": "mu-jump"}],
+    ids=[*SURFACES, "mu-jump"],
+)
 def test_slip_controllers_hold_target_without_lockup(controller, case):
     infos, last = run(controller, **case)
     slips = np.array([i["slip"] for i in infos])
@@ -250,9 +266,13 @@ def test_random_scenarios_are_valid_and_vary():
 def test_overrides_and_paper_driver_ramp():
     env = gym.make(ENV_ID, scenario="paper", v0=15.0, target_slip=0.08)
     obs, _ = env.reset(seed=0)
-    assert obs[OBS_INDEX["speed"]] == pytest.approx(15.0) and obs[OBS_INDEX["target_slip"]] == pytest.approx(0.08)
+    assert obs[OBS_INDEX["speed"]] == pytest.approx(15.0) and obs[
+        OBS_INDEX["target_slip"]
+    ] == pytest.approx(0.08)
     assert env.unwrapped.preview(100)["driver_torque"][-1] == pytest.approx(1500.0)
-    sc = WheelSlipScenario(name="x", v0=12.0, surfaces=("snow", "dry_asphalt"), switch_distances=(3.0,))
+    sc = WheelSlipScenario(
+        name="x", v0=12.0, surfaces=("snow", "dry_asphalt"), switch_distances=(3.0,)
+    )
     env = gym.make(ENV_ID, scenario=sc)
     env.reset(seed=0)
     assert env.unwrapped.scenario.surfaces == ("snow", "dry-asphalt")
@@ -362,8 +382,11 @@ def test_half_car_open_loop_locks_and_load_transfer_shows():
 
 
 @pytest.mark.parametrize("controller", SLIP_CONTROLLERS)
-@pytest.mark.parametrize("case", [{"surface": "dry-asphalt"}, {"surface": "snow"}, {"scenario": "mu-jump"}],
-                         ids=["dry-asphalt", "snow", "mu-jump"])
+@pytest.mark.parametrize(
+    "case",
+    [{"surface": "dry-asphalt"}, {"surface": "snow"}, {"scenario": "mu-jump"}],
+    ids=["dry-asphalt", "snow", "mu-jump"],
+)
 def test_half_car_slip_controllers_hold_target_without_lockup(controller, case):
     infos, last = run(controller, model="half-car", **case)
     assert "stopping_distance" in last and last["lock_time"] == 0.0
@@ -399,7 +422,11 @@ def test_paper_scenario_trajectory_matches_radau(controller):
     params = env.unwrapped.model.true
     ref = _radau_rollout(
         lambda y, c, lk: ws.quarter_car_deriv(y, c, params, bk.DRY_ASPHALT, wheel_locked=lk[0]),
-        xs[0], np.array(cmds), wheels=(1,), torques=(2,), torque_max=params.actuator.torque_max,
+        xs[0],
+        np.array(cmds),
+        wheels=(1,),
+        torques=(2,),
+        torque_max=params.actuator.torque_max,
         ideal=params.actuator.is_ideal,
     )
     err = _rel_err(xs, ref, cols=(0, 1, 3))

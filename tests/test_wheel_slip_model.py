@@ -155,21 +155,32 @@ def _radau_rollout(deriv, x0, cmds, wheels, torques, torque_max, ideal, rtol=1e-
 
             def make_event(j):
                 if locked[j]:
+
                     def ev(tt, yy, j=j):
                         free = lk.copy()
                         free[j] = False
                         return deriv(yy, c, free)[wheels[j]]  # net torque - brake torque
+
                     ev.direction = 1
                 else:
+
                     def ev(tt, yy, j=j):
                         return yy[wheels[j]]
+
                     ev.direction = -1
                 ev.terminal = True
                 return ev
 
             events = [make_event(j) for j in range(len(wheels))]
-            sol = solve_ivp(lambda tt, yy: deriv(yy, c, lk), (t, t_end), y, method="Radau",
-                            rtol=rtol, atol=atol, events=events)
+            sol = solve_ivp(
+                lambda tt, yy: deriv(yy, c, lk),
+                (t, t_end),
+                y,
+                method="Radau",
+                rtol=rtol,
+                atol=atol,
+                events=events,
+            )
             assert sol.status >= 0, sol.message
             y, t = sol.y[:, -1].copy(), sol.t[-1]
             if sol.status == 1:
@@ -204,7 +215,9 @@ def _onoff_quarter(params, mu, K, T_on=1500.0, lam_off=0.2):
 )
 def test_quarter_car_kernel_matches_radau(case):
     kind, act = case.split("-")
-    params = ws.QuarterCarParams(actuator=ws.DEFAULT_ACTUATOR if act == "lagged" else ws.IDEAL_ACTUATOR)
+    params = ws.QuarterCarParams(
+        actuator=ws.DEFAULT_ACTUATOR if act == "lagged" else ws.IDEAL_ACTUATOR
+    )
     mu = bk.DRY_ASPHALT
     K = 240
     if kind == "smooth":
@@ -215,7 +228,11 @@ def test_quarter_car_kernel_matches_radau(case):
     x0 = ws.quarter_car_initial_state(20.0, params)
     ref = _radau_rollout(
         lambda y, c, lk: ws.quarter_car_deriv(y, c, params, mu, wheel_locked=lk[0]),
-        x0, cmds, wheels=(1,), torques=(2,), torque_max=params.actuator.torque_max,
+        x0,
+        cmds,
+        wheels=(1,),
+        torques=(2,),
+        torque_max=params.actuator.torque_max,
         ideal=params.actuator.is_ideal,
     )
     tr = ws.rollout_quarter_car(x0, cmds, DT, ws.DEFAULT_N_SUBSTEPS, params, mu)
@@ -242,7 +259,12 @@ def test_half_car_kernel_matches_radau():
     x0 = ws.half_car_initial_state(20.0, params)
     ref = _radau_rollout(
         lambda y, c, lk: ws.half_car_deriv(y, c, params, mu, wheel_locked=lk),
-        x0, cmds, wheels=(1, 2), torques=(3, 4), torque_max=params.actuator.torque_max, ideal=False,
+        x0,
+        cmds,
+        wheels=(1, 2),
+        torques=(3, 4),
+        torque_max=params.actuator.torque_max,
+        ideal=False,
     )
     tr = ws.rollout_half_car(x0, cmds, DT, ws.DEFAULT_N_SUBSTEPS, params, mu)
     keep = ref[:, 0] > params.u_guard
@@ -252,6 +274,7 @@ def test_half_car_kernel_matches_radau():
 
 def test_kernel_rhs_equals_numpy_reference():
     """One RK4 substep of the numpy RHS equals the compiled kernel (ideal actuator)."""
+
     def rk4(f, y, h):
         k1 = f(y)
         k2 = f(y + 0.5 * h * k1)
@@ -277,8 +300,9 @@ def test_kernel_rhs_equals_numpy_reference():
 
 def test_batched_step_and_deriv_shapes():
     rng = np.random.default_rng(0)
-    X = np.column_stack([rng.uniform(1, 30, 7), rng.uniform(0, 120, 7), rng.uniform(0, 2000, 7),
-                         np.zeros(7)])
+    X = np.column_stack(
+        [rng.uniform(1, 30, 7), rng.uniform(0, 120, 7), rng.uniform(0, 2000, 7), np.zeros(7)]
+    )
     C = rng.uniform(0, 2500, 7)
     out = ws.step_quarter_car(X, C)
     for i in range(7):
@@ -294,8 +318,12 @@ def test_batched_step_and_deriv_shapes():
 
 @pytest.mark.parametrize(
     "act",
-    [ws.DEFAULT_ACTUATOR, ws.BrakeActuatorParams(tau=0.05, rate_max=math.inf),
-     ws.BrakeActuatorParams(tau=0.0, rate_max=8000.0), ws.IDEAL_ACTUATOR],
+    [
+        ws.DEFAULT_ACTUATOR,
+        ws.BrakeActuatorParams(tau=0.05, rate_max=math.inf),
+        ws.BrakeActuatorParams(tau=0.0, rate_max=8000.0),
+        ws.IDEAL_ACTUATOR,
+    ],
 )
 def test_actuator_closed_form_matches_ode(act):
     for T0, c in ((0.0, 2500.0), (1800.0, 100.0), (300.0, 340.0), (0.0, 5000.0), (200.0, -50.0)):
@@ -303,8 +331,15 @@ def test_actuator_closed_form_matches_ode(act):
         t = np.linspace(0.0, 0.3, 31)
         got = ws.actuator_torque(T0, c, t, act)
         if act.tau > 0:
-            sol = solve_ivp(lambda tt, y: np.clip((cs - y) / act.tau, -act.rate_max, act.rate_max),
-                            (0, 0.3), [T0], t_eval=t, rtol=1e-10, atol=1e-9, max_step=1e-3)
+            sol = solve_ivp(
+                lambda tt, y: np.clip((cs - y) / act.tau, -act.rate_max, act.rate_max),
+                (0, 0.3),
+                [T0],
+                t_eval=t,
+                rtol=1e-10,
+                atol=1e-9,
+                max_step=1e-3,
+            )
             want = sol.y[0]
         elif math.isinf(act.rate_max):
             want = np.full_like(t, cs)
@@ -350,8 +385,14 @@ def test_locked_wheel_stopping_distance():
     assert tr[-1, 3] == pytest.approx(s_locked, rel=3e-3)
     # rolling start, torque step (rate-limited): the wheel locks; the transient through the
     # friction peak shortens the stop slightly
-    tr2 = ws.rollout_quarter_car(ws.quarter_car_initial_state(20.0), np.full(400, 3000.0), DT,
-                                 ws.DEFAULT_N_SUBSTEPS, params, mu)
+    tr2 = ws.rollout_quarter_car(
+        ws.quarter_car_initial_state(20.0),
+        np.full(400, 3000.0),
+        DT,
+        ws.DEFAULT_N_SUBSTEPS,
+        params,
+        mu,
+    )
     assert tr2[-1, 1] == 0.0
     assert 0.95 * s_locked < tr2[-1, 3] < s_locked
 
@@ -365,7 +406,10 @@ def test_ideal_stopping_distance_with_slip_held_at_peak():
     x = ws.quarter_car_initial_state(20.0, params)
     while x[0] > u_stop:
         lam = (x[0] - params.R_e * x[1]) / x[0]
-        T = float(ws.equilibrium_torque(lam, params, mu)) + params.I_w * x[0] * K_P * (lam_ref - lam) / params.R_e
+        T = (
+            float(ws.equilibrium_torque(lam, params, mu))
+            + params.I_w * x[0] * K_P * (lam_ref - lam) / params.R_e
+        )
         x_prev, x = x, ws.quarter_car_step_kernel(x, T, DT, ws.DEFAULT_N_SUBSTEPS, pk)
     # distance at u_stop by linear interpolation in u^2 within the last period
     a = (x_prev[0] ** 2 - u_stop**2) / (x_prev[0] ** 2 - x[0] ** 2)
@@ -421,7 +465,10 @@ def test_half_car_loads():
         (lambda: ws.step_quarter_car([20.0, 80.0, 0.0, 0.0], 100.0, 0.01, 0), "n_substeps"),
         (lambda: ws.step_quarter_car([20.0, 80.0, 0.0, 0.0], 100.0, -0.01), "dt_control"),
         (lambda: ws.step_quarter_car([20.0, 80.0, 0.0], 100.0), "4 entries"),
-        (lambda: ws.step_half_car(np.zeros(6), [1.0, 2.0], params=ws.HalfCarParams(h=1.2)), "lifts off|too high"),
+        (
+            lambda: ws.step_half_car(np.zeros(6), [1.0, 2.0], params=ws.HalfCarParams(h=1.2)),
+            "lifts off|too high",
+        ),
         (lambda: ws.step_half_car(np.zeros(6), [1.0]), "6 entries"),
     ],
 )

@@ -20,7 +20,9 @@ _ALGOS = ("ppo", "sac", "td3", "a2c", "ddpg")
 class SB3Policy:
     """An SB3 model (plus optional VecNormalize statistics) behind the SB3 ``predict`` signature."""
 
-    def __init__(self, model: Any, obs_rms: Any = None, clip_obs: float = 10.0, epsilon: float = 1e-8) -> None:
+    def __init__(
+        self, model: Any, obs_rms: Any = None, clip_obs: float = 10.0, epsilon: float = 1e-8
+    ) -> None:
         self.model = model
         self.obs_rms = obs_rms
         self.clip_obs = clip_obs
@@ -33,8 +35,12 @@ class SB3Policy:
         return np.clip(o, -self.clip_obs, self.clip_obs).astype(np.float32)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        return self.model.predict(self.normalize(np.asarray(observation)), state=state,
-                                  episode_start=episode_start, deterministic=deterministic)
+        return self.model.predict(
+            self.normalize(np.asarray(observation)),
+            state=state,
+            episode_start=episode_start,
+            deterministic=deterministic,
+        )
 
 
 def load_agent(path: str | Path) -> SB3Policy:
@@ -46,7 +52,9 @@ def load_agent(path: str | Path) -> SB3Policy:
     path = Path(path)
     algo = path.stem.split("_")[0].lower()
     if algo not in _ALGOS:
-        raise ValueError(f"cannot tell the algorithm of {path} (file name must start with one of {_ALGOS})")
+        raise ValueError(
+            f"cannot tell the algorithm of {path} (file name must start with one of {_ALGOS})"
+        )
     model = getattr(sb3, algo.upper()).load(path, device="cpu")
     norm = path.with_name(f"{path.stem}_vecnormalize.pkl")
     obs_rms, clip = None, 10.0

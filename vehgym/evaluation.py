@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -33,19 +34,19 @@ __all__ = [
 class MetricSpec:
     """Which ``info`` entries an env's metrics read (all plain floats in ``info``)."""
 
-    tracking: str                      # signed tracking error (unit in tracking_unit)
+    tracking: str  # signed tracking error (unit in tracking_unit)
     tracking_unit: str
-    safety: str                        # safety indicator whose |peak| is reported
-    safety_limit: float                # |safety| above this counts as violation time
-    failures: tuple[str, ...]          # info flags that explain `terminated`
-    efforts: tuple[str, ...]           # inputs whose RMS is reported
-    settle_window_s: float = 3.0       # final window for the "final max error" metric
+    safety: str  # safety indicator whose |peak| is reported
+    safety_limit: float  # |safety| above this counts as violation time
+    failures: tuple[str, ...]  # info flags that explain `terminated`
+    efforts: tuple[str, ...]  # inputs whose RMS is reported
+    settle_window_s: float = 3.0  # final window for the "final max error" metric
     limits: tuple[tuple[str, str], ...] = ()  # (signal, limit) pairs: time with |signal| > limit
     plots: tuple[tuple[str, tuple[str, ...], str, float], ...] = ()  # (title, keys, unit, scale)
     # True where `terminated` is the goal (WheelSlip-v0: the vehicle stopped); "failure" is then
     # any of the `failures` flags instead of `terminated`.
     terminal_success: bool = False
-    finals: tuple[str, ...] = ()       # info keys reported at their last value (NaN if never set)
+    finals: tuple[str, ...] = ()  # info keys reported at their last value (NaN if never set)
 
 
 METRIC_SPECS: dict[str, MetricSpec] = {
@@ -75,11 +76,22 @@ METRIC_SPECS: dict[str, MetricSpec] = {
         efforts=("brake_torque",),
         settle_window_s=1.0,
         terminal_success=True,
-        finals=("stopping_distance", "stopping_time", "distance_ratio", "ideal_distance", "locked_distance"),
+        finals=(
+            "stopping_distance",
+            "stopping_time",
+            "distance_ratio",
+            "ideal_distance",
+            "locked_distance",
+        ),
         plots=(
             ("speed u and wheel speed R_e ω [m/s]", ("speed", "wheel_speed_linear"), "m/s", 1.0),
             ("slip λ [-] (dashed: target)", ("slip", "slip_ref"), "-", 1.0),
-            ("brake torque applied / driver demand [kN m]", ("brake_torque", "driver_torque"), "kN m", 1e-3),
+            (
+                "brake torque applied / driver demand [kN m]",
+                ("brake_torque", "driver_torque"),
+                "kN m",
+                1e-3,
+            ),
             ("distance travelled [m]", ("distance",), "m", 1.0),
         ),
     ),
@@ -105,7 +117,9 @@ def _env_id(env: gym.Env) -> str:
     return spec.id
 
 
-def episode_metrics(traj: Mapping[str, np.ndarray], spec: MetricSpec, dt: float, terminated: bool) -> dict[str, float]:
+def episode_metrics(
+    traj: Mapping[str, np.ndarray], spec: MetricSpec, dt: float, terminated: bool
+) -> dict[str, float]:
     """The shared metrics of one episode from its trajectory (see :class:`MetricSpec`)."""
     e = np.asarray(traj[spec.tracking], float)
     s = np.abs(np.asarray(traj[spec.safety], float))
@@ -116,11 +130,19 @@ def episode_metrics(traj: Mapping[str, np.ndarray], spec: MetricSpec, dt: float,
         "steps": float(e.size),
         "duration_s": float(e.size * dt),
         # Where terminating is the goal (a stop), failing is a failure flag or never getting there.
-        "failure": float(terminated) if not spec.terminal_success else float(
-            not terminated or any(np.any(np.asarray(traj[f]) > 0) for f in spec.failures if f in traj)),
-        f"tracking_rmse_{spec.tracking_unit}": float(np.sqrt(np.mean(e**2))) if e.size else math.nan,
+        "failure": float(terminated)
+        if not spec.terminal_success
+        else float(
+            not terminated
+            or any(np.any(np.asarray(traj[f]) > 0) for f in spec.failures if f in traj)
+        ),
+        f"tracking_rmse_{spec.tracking_unit}": float(np.sqrt(np.mean(e**2)))
+        if e.size
+        else math.nan,
         f"tracking_max_{spec.tracking_unit}": float(np.max(np.abs(e))) if e.size else math.nan,
-        f"final_max_error_{spec.tracking_unit}": float(np.max(np.abs(e[window]))) if e.size else math.nan,
+        f"final_max_error_{spec.tracking_unit}": float(np.max(np.abs(e[window])))
+        if e.size
+        else math.nan,
         f"{spec.safety}_peak": float(np.max(s)) if s.size else math.nan,
         f"{spec.safety}_violation_s": float(np.count_nonzero(s >= spec.safety_limit) * dt),
     }
@@ -140,8 +162,15 @@ def episode_metrics(traj: Mapping[str, np.ndarray], spec: MetricSpec, dt: float,
     return m
 
 
-def rollout(env: gym.Env, policy: Any, *, seed: int | None = None, options: dict | None = None,
-            policy_name: str = "policy", deterministic: bool = True) -> Episode:
+def rollout(
+    env: gym.Env,
+    policy: Any,
+    *,
+    seed: int | None = None,
+    options: dict | None = None,
+    policy_name: str = "policy",
+    deterministic: bool = True,
+) -> Episode:
     """Run one episode of ``policy`` on ``env``; every policy goes through this function."""
     spec = METRIC_SPECS[_env_id(env)]
     obs, info = env.reset(seed=seed, options=options)
@@ -152,7 +181,9 @@ def rollout(env: gym.Env, policy: Any, *, seed: int | None = None, options: dict
     terminated = truncated = False
     while not (terminated or truncated):
         t0 = time.perf_counter()
-        action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+        action, state = policy.predict(
+            obs, state=state, episode_start=episode_start, deterministic=deterministic
+        )
         elapsed = time.perf_counter() - t0
         episode_start = np.zeros((1,), dtype=bool)
         obs, reward, terminated, truncated, info = env.step(action)
@@ -192,8 +223,15 @@ def cvar(x: Iterable[float], alpha: float = 0.1, worst: str = "low") -> float:
     return float(a[:k].mean() if worst == "low" else a[-k:].mean())
 
 
-def evaluate(env_id: str, policies: Mapping[str, Callable[[], Any] | Any], *, seeds: Iterable[int | None],
-             scenario: str = "random", env_kwargs: dict | None = None, progress: bool = False) -> list[Episode]:
+def evaluate(
+    env_id: str,
+    policies: Mapping[str, Callable[[], Any] | Any],
+    *,
+    seeds: Iterable[int | None],
+    scenario: str = "random",
+    env_kwargs: dict | None = None,
+    progress: bool = False,
+) -> list[Episode]:
     """Roll out every policy on ``scenario`` for every seed (one env per policy).
 
     ``policies`` maps a name to a policy or to a no-argument factory returning one.
@@ -202,7 +240,12 @@ def evaluate(env_id: str, policies: Mapping[str, Callable[[], Any] | Any], *, se
 
     seeds = list(seeds)
     episodes: list[Episode] = []
-    bar = tqdm(total=len(seeds) * len(policies), desc=f"{env_id} [{scenario}]", disable=not progress, leave=False)
+    bar = tqdm(
+        total=len(seeds) * len(policies),
+        desc=f"{env_id} [{scenario}]",
+        disable=not progress,
+        leave=False,
+    )
     for name, p in policies.items():
         policy = p() if callable(p) and not hasattr(p, "predict") else p
         env = gym.make(env_id, scenario=scenario, **(env_kwargs or {}))

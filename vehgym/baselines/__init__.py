@@ -5,7 +5,7 @@ Every controller follows :class:`vehgym.baselines.base.Controller` (SB3 ``predic
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from .base import Controller, Policy, ZeroController
 
@@ -46,8 +46,8 @@ def _load_builtin() -> None:
     if _loaded:
         return
     _loaded = True
-    from .truck_feedback import TruckFeedbackController
     from .truck_empc import make_empc
+    from .truck_feedback import TruckFeedbackController
     from .truck_mpc import make_ars_mpc, make_mpc
 
     register_controller("TruckRollover-v0", "none", ZeroController)

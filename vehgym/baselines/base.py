@@ -19,8 +19,13 @@ __all__ = ["Policy", "Controller", "ZeroController"]
 class Policy(Protocol):
     """Anything with SB3's ``predict`` (an SB3 model satisfies this)."""
 
-    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]: ...
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]: ...
 
 
 class Controller:

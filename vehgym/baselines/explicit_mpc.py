@@ -27,9 +27,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numba
 import numpy as np
@@ -60,7 +60,11 @@ class AffineQP:
         return h.hexdigest()[:16]
 
 
-def affine_qp(qp_of_theta: Callable[[np.ndarray], tuple], center: np.ndarray, check_rng: np.random.Generator | None = None) -> AffineQP:
+def affine_qp(
+    qp_of_theta: Callable[[np.ndarray], tuple],
+    center: np.ndarray,
+    check_rng: np.random.Generator | None = None,
+) -> AffineQP:
     """Recover the affine parametric QP from ``qp_of_theta(θ) -> (H, f, A, l, u)`` (OSQP form).
 
     Probes unit steps around ``center`` (a valid parameter: bounds consistent); f, l, u must be
@@ -91,7 +95,10 @@ def affine_qp(qp_of_theta: Callable[[np.ndarray], tuple], center: np.ndarray, ch
         th = center + 0.3 * rng.uniform(-1, 1, size=dim)
         _, f, _, l, u = qp_of_theta(th)
         fa, wa = qp.at(th)
-        if not (np.allclose(f, fa, rtol=1e-9, atol=1e-7) and np.allclose(np.concatenate([u[up], -l[lo]]), wa, rtol=1e-9, atol=1e-6)):
+        if not (
+            np.allclose(f, fa, rtol=1e-9, atol=1e-7)
+            and np.allclose(np.concatenate([u[up], -l[lo]]), wa, rtol=1e-9, atol=1e-6)
+        ):
             raise ValueError("the QP data are not affine in theta")
     return qp
 
@@ -101,11 +108,15 @@ def solve_exact(qp: AffineQP, theta: np.ndarray) -> tuple[np.ndarray, int]:
     import daqp
 
     f, w = qp.at(theta)
-    x, _fval, flag, _info = daqp.solve(qp.H, f, qp.G, w, np.full(w.size, -1e30), np.zeros(w.size, dtype=np.int32))
+    x, _fval, flag, _info = daqp.solve(
+        qp.H, f, qp.G, w, np.full(w.size, -1e30), np.zeros(w.size, dtype=np.int32)
+    )
     return np.asarray(x, float), int(flag)
 
 
-def active_set_of(qp: AffineQP, theta: np.ndarray, z: np.ndarray, tol: float = 1e-7) -> tuple[int, ...]:
+def active_set_of(
+    qp: AffineQP, theta: np.ndarray, z: np.ndarray, tol: float = 1e-7
+) -> tuple[int, ...]:
     """Rows of G active (to ``tol``, scaled) at the solution z."""
     _, w = qp.at(theta)
     r = qp.G @ z - w
@@ -157,8 +168,10 @@ def _neighbours(active_sets: list[tuple[int, ...]]) -> tuple[np.ndarray, np.ndar
             minus_one.setdefault(a[:k] + a[k + 1 :], []).append(i)
     rows = []
     for a in active_sets:
-        nb = list(minus_one.get(a, []))                                      # one constraint added
-        nb += [index[a[:k] + a[k + 1 :]] for k in range(len(a)) if a[:k] + a[k + 1 :] in index]  # one dropped
+        nb = list(minus_one.get(a, []))  # one constraint added
+        nb += [
+            index[a[:k] + a[k + 1 :]] for k in range(len(a)) if a[:k] + a[k + 1 :] in index
+        ]  # one dropped
         rows.append(nb)
     start = np.zeros(len(rows) + 1, dtype=np.int64)
     start[1:] = np.cumsum([len(r) for r in rows])
@@ -169,8 +182,14 @@ def _neighbours(active_sets: list[tuple[int, ...]]) -> tuple[np.ndarray, np.ndar
 class ExplicitLaw:
     """Critical regions of a parametric QP for a list of active sets; evaluates the PWA law."""
 
-    def __init__(self, qp: AffineQP, active_sets: list[tuple[int, ...]], counts: list[int] | None = None,
-                 n_out: int | None = None, tol: float = 1e-8) -> None:
+    def __init__(
+        self,
+        qp: AffineQP,
+        active_sets: list[tuple[int, ...]],
+        counts: list[int] | None = None,
+        n_out: int | None = None,
+        tol: float = 1e-8,
+    ) -> None:
         self.qp = qp
         self.tol = tol
         counts = counts or [1] * len(active_sets)
@@ -247,8 +266,18 @@ class ExplicitLaw:
         """Region index (scan order) containing θ, or -1."""
         if self.n_regions == 0:
             return -1
-        j = int(_locate(np.ascontiguousarray(theta, dtype=np.float64), self.H_all, self.k_all, self.starts,
-                        self.tol, self._last, self._nb_start, self._nb_idx))
+        j = int(
+            _locate(
+                np.ascontiguousarray(theta, dtype=np.float64),
+                self.H_all,
+                self.k_all,
+                self.starts,
+                self.tol,
+                self._last,
+                self._nb_start,
+                self._nb_idx,
+            )
+        )
         if j >= 0:
             self._last = j
         return j
@@ -263,11 +292,18 @@ class ExplicitLaw:
     # ------------------------------------------------------------------ storage
     def save(self, path: Path, key: str, meta: dict) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        payload = {"key": key, "meta": meta, "active_sets": [list(a) for a in self.active_sets], "counts": self.counts}
+        payload = {
+            "key": key,
+            "meta": meta,
+            "active_sets": [list(a) for a in self.active_sets],
+            "counts": self.counts,
+        }
         path.write_text(json.dumps(payload))
 
     @staticmethod
-    def load_active_sets(path: Path, key: str) -> tuple[list[tuple[int, ...]], list[int], dict] | None:
+    def load_active_sets(
+        path: Path, key: str
+    ) -> tuple[list[tuple[int, ...]], list[int], dict] | None:
         if not path.exists():
             return None
         data = json.loads(path.read_text())

@@ -92,10 +92,10 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike
 import scipy.linalg
 import scipy.optimize
 import scipy.sparse as sp
+from numpy.typing import ArrayLike
 
 __all__ = [
     "BIG_BOUND",
@@ -441,7 +441,18 @@ class MPCConfig:
             if (strict and v <= lo) or v < lo:
                 raise ValueError(f"{name} must be {'>' if strict else '>='} {lo}, got {v!r}")
             object.__setattr__(self, name, float(v))
-        for name in ("Q", "R_du", "R_u", "u_ref", "u_min", "u_max", "du_min", "du_max", "y_min", "y_max"):
+        for name in (
+            "Q",
+            "R_du",
+            "R_u",
+            "u_ref",
+            "u_min",
+            "u_max",
+            "du_min",
+            "du_max",
+            "y_min",
+            "y_max",
+        ):
             arr = _optional_array(getattr(self, name))
             if arr is not None and np.any(np.isnan(arr)):
                 raise ValueError(f"{name} contains NaN")
@@ -588,7 +599,9 @@ class _OSQPBackend:
         self._solver: Any = None
         self._osqp = osqp
 
-    def solve(self, f: np.ndarray, l: np.ndarray, u: np.ndarray, x_warm: np.ndarray | None) -> _QPResult:
+    def solve(
+        self, f: np.ndarray, l: np.ndarray, u: np.ndarray, x_warm: np.ndarray | None
+    ) -> _QPResult:
         if self._solver is None:
             # Set up lazily with the first real data: OSQP fixes its cost scaling from q at
             # setup, and a setup with q = 0 was observed to make adaptive rho collapse to
@@ -614,18 +627,31 @@ class _OSQPBackend:
             self._accept_inaccurate
             and code in self._INACCURATE
             and float(info.prim_res) <= 10.0 * eps
-            and float(info.dual_res) <= 1e3 * (eps + self._eps_rel * max(1.0, float(np.abs(f).max(initial=0.0))))
+            and float(info.dual_res)
+            <= 1e3 * (eps + self._eps_rel * max(1.0, float(np.abs(f).max(initial=0.0))))
         )
         if self._polish and (code == 1 or code in self._INACCURATE) and np.all(np.isfinite(x)):
-            x_pol = self._kkt_polish(x, np.asarray(res.y, dtype=float), f, l, u, float(info.prim_res))
+            x_pol = self._kkt_polish(
+                x, np.asarray(res.y, dtype=float), f, l, u, float(info.prim_res)
+            )
             if x_pol is not None:
                 x, ok = x_pol, True
                 if code != 1:
-                    status = "solved"  # KKT-certified; the ADMM status was only about its stopping test
-        return _QPResult(x=x, status=status, ok=ok, iterations=int(info.iter), time_s=float(info.run_time))
+                    status = (
+                        "solved"  # KKT-certified; the ADMM status was only about its stopping test
+                    )
+        return _QPResult(
+            x=x, status=status, ok=ok, iterations=int(info.iter), time_s=float(info.run_time)
+        )
 
     def _kkt_polish(
-        self, x_admm: np.ndarray, y: np.ndarray, f: np.ndarray, l: np.ndarray, u: np.ndarray, prim_res: float
+        self,
+        x_admm: np.ndarray,
+        y: np.ndarray,
+        f: np.ndarray,
+        l: np.ndarray,
+        u: np.ndarray,
+        prim_res: float,
     ) -> np.ndarray | None:
         """KKT-certified optimum for an active set guessed from the ADMM iterate, or None.
 
@@ -713,7 +739,9 @@ class _DAQPBackend:
         -8: "unsupported",
     }
 
-    def __init__(self, H: np.ndarray, A_gen: np.ndarray, l: np.ndarray, u: np.ndarray, cfg: MPCConfig):
+    def __init__(
+        self, H: np.ndarray, A_gen: np.ndarray, l: np.ndarray, u: np.ndarray, cfg: MPCConfig
+    ):
         import daqp
 
         # daqp.Model keeps the Cholesky factor of H and the transformed constraint matrix
@@ -723,9 +751,13 @@ class _DAQPBackend:
         self._model = daqp.Model()
         self._H = np.ascontiguousarray(H)
         self._A = np.ascontiguousarray(A_gen)
-        flag, _ = self._model.setup(self._H, np.zeros(H.shape[0]), self._A, u.copy(), l.copy(), self._sense0.copy())
+        flag, _ = self._model.setup(
+            self._H, np.zeros(H.shape[0]), self._A, u.copy(), l.copy(), self._sense0.copy()
+        )
         if flag < 0:
-            raise ValueError(f"DAQP setup failed with exit flag {flag} (is the Hessian positive definite?)")
+            raise ValueError(
+                f"DAQP setup failed with exit flag {flag} (is the Hessian positive definite?)"
+            )
         self._model.settings = {
             "primal_tol": cfg.daqp_primal_tol,
             "iter_limit": cfg.max_iter,
@@ -734,7 +766,9 @@ class _DAQPBackend:
         self._hot = cfg.warm_start
         self._reset_pending = False
 
-    def solve(self, f: np.ndarray, l: np.ndarray, u: np.ndarray, x_warm: np.ndarray | None) -> _QPResult:
+    def solve(
+        self, f: np.ndarray, l: np.ndarray, u: np.ndarray, x_warm: np.ndarray | None
+    ) -> _QPResult:
         if self._reset_pending or not self._hot:
             # An explicit all-inactive sense vector discards the stored working set.
             self._model.update(f=f, bupper=u, blower=l, sense=self._sense0.copy())
@@ -791,7 +825,11 @@ class LinearMPC:
             raise ValueError("Q and R_du are required")
         Q = _weight_matrix("Q", config.Q, ny, positive_definite=False)
         R_du = _weight_matrix("R_du", config.R_du, nu, positive_definite=True)
-        R_u = None if config.R_u is None else _weight_matrix("R_u", config.R_u, nu, positive_definite=False)
+        R_u = (
+            None
+            if config.R_u is None
+            else _weight_matrix("R_u", config.R_u, nu, positive_definite=False)
+        )
         self._u_ref_default = _bound_vector("u_ref", config.u_ref, nu, 0.0)
         if not np.all(np.isfinite(self._u_ref_default)):
             raise ValueError("u_ref must be finite")
@@ -801,7 +839,11 @@ class LinearMPC:
         self._du_max = _bound_vector("du_max", config.du_max, nu, np.inf)
         y_min = _bound_vector("y_min", config.y_min, ny, -np.inf)
         y_max = _bound_vector("y_max", config.y_max, ny, np.inf)
-        for lo, hi, what in ((self._u_min, self._u_max, "u"), (self._du_min, self._du_max, "du"), (y_min, y_max, "y")):
+        for lo, hi, what in (
+            (self._u_min, self._u_max, "u"),
+            (self._du_min, self._du_max, "du"),
+            (y_min, y_max, "y"),
+        ):
             if np.any(lo > hi):
                 raise ValueError(f"{what}_min > {what}_max for some entries: {lo} > {hi}")
         for lo, hi, what in ((self._u_min, self._u_max, "u"), (y_min, y_max, "y")):
@@ -828,7 +870,9 @@ class LinearMPC:
         try:
             np.linalg.cholesky(H)
         except np.linalg.LinAlgError as exc:
-            raise ValueError("condensed Hessian is not positive definite; check R_du and slack_l2") from exc
+            raise ValueError(
+                "condensed Hessian is not positive definite; check R_du and slack_l2"
+            ) from exc
 
         l0, u0 = self._static_l.copy(), self._static_u.copy()
         self._backend: _OSQPBackend | _DAQPBackend
@@ -934,7 +978,15 @@ class LinearMPC:
         self._f_slack = np.full(ns, self._cfg.slack_l1)
 
     def _build_constraints(self) -> None:
-        nu, ny, Hp, Hc, n_du, n, ns = self._nu, self._ny, self._Hp, self._Hc, self._n_du, self._n, self._ns
+        nu, ny, Hp, Hc, n_du, n, ns = (
+            self._nu,
+            self._ny,
+            self._Hp,
+            self._Hc,
+            self._n_du,
+            self._n,
+            self._ns,
+        )
         slack_col = {int(o): n_du + j for j, o in enumerate(self._slack_outputs)}
 
         # Input amplitude rows: u[k] - u_prev = sum_{j<=k} du[j], k = 0..Hc-1.
@@ -973,8 +1025,12 @@ class LinearMPC:
         self._l_tmpl, self._u_tmpl = self._static_l, self._static_u
         self._f_tmpl = np.concatenate([np.zeros(n_du), self._f_slack])
         # Rate bounds as checked on a returned plan: rounding of u[k] - u[k-1] is tolerated.
-        self._dmin_tol = np.tile(self._du_min - 1e-12 * (1.0 + np.abs(np.clip(self._du_min, -big, big))), (Hc, 1))
-        self._dmax_tol = np.tile(self._du_max + 1e-12 * (1.0 + np.abs(np.clip(self._du_max, -big, big))), (Hc, 1))
+        self._dmin_tol = np.tile(
+            self._du_min - 1e-12 * (1.0 + np.abs(np.clip(self._du_min, -big, big))), (Hc, 1)
+        )
+        self._dmax_tol = np.tile(
+            self._du_max + 1e-12 * (1.0 + np.abs(np.clip(self._du_max, -big, big))), (Hc, 1)
+        )
         # slack slot of every lower/upper constrained output, for the peak-violation report
         slot = {int(o): j for j, o in enumerate(self._slack_outputs)}
         self._lo_slot = np.array([slot[int(o)] for o in self._lo_out], dtype=int)
@@ -987,7 +1043,9 @@ class LinearMPC:
             a.setflags(write=False)
 
     # ------------------------------------------------------------------ parameter handling
-    def _as_preview(self, name: str, value: Any, rows: int, width: int, alt_rows: int | None = None) -> np.ndarray:
+    def _as_preview(
+        self, name: str, value: Any, rows: int, width: int, alt_rows: int | None = None
+    ) -> np.ndarray:
         arr = np.asarray(value, dtype=float)
         if arr.ndim == 1 and width == 1 and arr.shape[0] in (rows, alt_rows):
             arr = arr[:, None]
@@ -1009,7 +1067,9 @@ class LinearMPC:
             raise ValueError(f"{name} contains NaN or inf")
         return arr
 
-    def _input_bounds(self, u_bounds: tuple[ArrayLike, ArrayLike] | None) -> tuple[np.ndarray, np.ndarray]:
+    def _input_bounds(
+        self, u_bounds: tuple[ArrayLike, ArrayLike] | None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Per-step amplitude bounds (Hc, nu), clipped to +/-BIG."""
         nu, Hp, Hc = self._nu, self._Hp, self._Hc
         if u_bounds is None:
@@ -1019,7 +1079,10 @@ class LinearMPC:
         except (TypeError, ValueError) as exc:
             raise ValueError("u_bounds must be a (u_min, u_max) pair") from exc
         rows = []
-        for name, v, default in (("u_bounds[0] (u_min)", lo_in, -np.inf), ("u_bounds[1] (u_max)", hi_in, np.inf)):
+        for name, v, default in (
+            ("u_bounds[0] (u_min)", lo_in, -np.inf),
+            ("u_bounds[1] (u_max)", hi_in, np.inf),
+        ):
             if v is None:
                 rows.append(np.full((Hc, nu), default))
                 continue
@@ -1033,7 +1096,9 @@ class LinearMPC:
                 tail = a[Hc - 1 :].max(axis=0) if default < 0 else a[Hc - 1 :].min(axis=0)
                 a = np.vstack([a[: Hc - 1], tail[None, :]])
             elif a.shape != (Hc, nu):
-                raise ValueError(f"{name} must have shape ({nu},), ({Hc}, {nu}) or ({Hp}, {nu}), got {a.shape}")
+                raise ValueError(
+                    f"{name} must have shape ({nu},), ({Hc}, {nu}) or ({Hp}, {nu}), got {a.shape}"
+                )
             if np.any(np.isnan(a)):
                 raise ValueError(f"{name} contains NaN")
             rows.append(a)
@@ -1044,7 +1109,9 @@ class LinearMPC:
             raise ValueError("u_bounds: u_min must not be +inf and u_max must not be -inf")
         return np.clip(lo, -BIG_BOUND, BIG_BOUND), np.clip(hi, -BIG_BOUND, BIG_BOUND)
 
-    def _output_bounds(self, y_bounds: tuple[ArrayLike, ArrayLike] | None) -> tuple[np.ndarray, np.ndarray]:
+    def _output_bounds(
+        self, y_bounds: tuple[ArrayLike, ArrayLike] | None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Values for the lower/upper output rows, ordered like ``_lo_idx``/``_hi_idx``."""
         Hp, ny = self._Hp, self._ny
         if y_bounds is None:
@@ -1106,7 +1173,9 @@ class LinearMPC:
             dvec = np.zeros(0)
         else:
             if d_preview is None:
-                raise ValueError(f"d_preview of shape ({Hp}, {nd}) is required (model has nd = {nd})")
+                raise ValueError(
+                    f"d_preview of shape ({Hp}, {nd}) is required (model has nd = {nd})"
+                )
             D = self._as_preview("d_preview", d_preview, Hp, nd, alt_rows=Hp + 1)
             if D.shape[0] == Hp:
                 # d[Hp] only matters through Dd for y[Hp]; without it, repeat d[Hp-1].
@@ -1173,7 +1242,9 @@ class LinearMPC:
         self, x0: ArrayLike, u_prev: ArrayLike, U: ArrayLike, d_preview: ArrayLike | None = None
     ) -> np.ndarray:
         """Predicted outputs y[1..Hp], shape (Hp, ny), for a plan U of shape (Hc, nu)."""
-        theta, up, _, _ = self._parameters(x0, u_prev, np.zeros((self._Hp, self._ny)), d_preview, None)
+        theta, up, _, _ = self._parameters(
+            x0, u_prev, np.zeros((self._Hp, self._ny)), d_preview, None
+        )
         U = np.asarray(U, dtype=float)
         if U.shape != (self._Hc, self._nu):
             raise ValueError(f"U must have shape ({self._Hc}, {self._nu}), got {U.shape}")
@@ -1223,7 +1294,11 @@ class LinearMPC:
         with ctx:
             f, l, u, Yfree, c0 = self._qp_vectors(theta, up, rvec, uref, ulo, uhi, ylo, yhi)
             x_warm = None
-            if self._cfg.warm_start and self._z_prev is not None and isinstance(self._backend, _OSQPBackend):
+            if (
+                self._cfg.warm_start
+                and self._z_prev is not None
+                and isinstance(self._backend, _OSQPBackend)
+            ):
                 # Shift the move sequence: du[1..Hc-1] become du[0..Hc-2], a zero last move.
                 z = self._z_prev
                 nu, n_du = self._nu, self._n_du
@@ -1232,8 +1307,12 @@ class LinearMPC:
                 res = self._backend.solve(f, l, u, x_warm)
             except Exception as exc:  # a controller in the loop must not die on a solver bug
                 logger.debug("QP backend raised %r", exc)
-                res = _QPResult(x=None, status="solver_error", ok=False, iterations=0, time_s=float("nan"))
-            if res.ok and (res.x is None or res.x.shape != (self._n,) or not np.isfinite(res.x).all()):
+                res = _QPResult(
+                    x=None, status="solver_error", ok=False, iterations=0, time_s=float("nan")
+                )
+            if res.ok and (
+                res.x is None or res.x.shape != (self._n,) or not np.isfinite(res.x).all()
+            ):
                 res.ok, res.status = False, "nan_solution"
 
             if res.ok:
@@ -1252,7 +1331,9 @@ class LinearMPC:
                 self._backend.reset()
                 used_fallback = True
                 if not self._warned:
-                    logger.warning("LinearMPC: QP %s, using fallback plan (logged once)", res.status)
+                    logger.warning(
+                        "LinearMPC: QP %s, using fallback plan (logged once)", res.status
+                    )
                     self._warned = True
 
             dU_plan = dU.ravel()
@@ -1281,7 +1362,12 @@ class LinearMPC:
 
     # ------------------------------------------------------------------ internals of solve
     def _project_plan(
-        self, U: np.ndarray, u_prev: np.ndarray, ulo: np.ndarray, uhi: np.ndarray, dU: np.ndarray | None = None
+        self,
+        U: np.ndarray,
+        u_prev: np.ndarray,
+        ulo: np.ndarray,
+        uhi: np.ndarray,
+        dU: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Project a plan (Hc, nu) onto the amplitude and rate bounds.
 

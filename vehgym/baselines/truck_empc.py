@@ -33,24 +33,35 @@ __all__ = ["TruckEMPC", "build_law", "DATA_DIR"]
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 SPEED_BANDS = (12.0, 13.5, 15.0, 16.5, 18.0)
-EMPC_DESIGN = TruckMPCDesign(v_design=15.0)   # the paper's speed
+EMPC_DESIGN = TruckMPCDesign(v_design=15.0)  # the paper's speed
 
 
 def law_path_for(v_design: float) -> Path:
     """Stored-law file of the explicit MPC designed at ``v_design`` m/s."""
     return DATA_DIR / f"truck_empc_v{v_design:.1f}.json"
+
+
 _VERSION = "1"
 
 
 def pack_theta(args: dict[str, np.ndarray]) -> np.ndarray:
     """θ from :meth:`TruckMPC.qp_arguments`' dict."""
-    return np.concatenate([args["x"], args["u_prev"], args["y_ref"], args["delta_f"], args["u_min"], args["u_max"]])
+    return np.concatenate(
+        [args["x"], args["u_prev"], args["y_ref"], args["delta_f"], args["u_min"], args["u_max"]]
+    )
 
 
 def _unpack(theta: np.ndarray, nu: int, Hp: int) -> dict[str, np.ndarray]:
     i = 0
     out = {}
-    for name, n in (("x", 6), ("u_prev", nu), ("y_ref", Hp), ("delta_f", Hp), ("u_min", nu), ("u_max", nu)):
+    for name, n in (
+        ("x", 6),
+        ("u_prev", nu),
+        ("y_ref", Hp),
+        ("delta_f", Hp),
+        ("u_min", nu),
+        ("u_max", nu),
+    ):
         out[name] = theta[i : i + n]
         i += n
     return out
@@ -64,12 +75,14 @@ def parametric_qp(ctrl: TruckMPC) -> AffineQP:
     def qp_of_theta(theta):
         a = _unpack(theta, nu, Hp)
         r = np.column_stack([a["y_ref"], np.zeros(Hp), np.zeros(Hp)])
-        q = ctrl.mpc.condensed_qp(a["x"], a["u_prev"], r, a["delta_f"][:, None], u_bounds=(a["u_min"], a["u_max"]))
+        q = ctrl.mpc.condensed_qp(
+            a["x"], a["u_prev"], r, a["delta_f"][:, None], u_bounds=(a["u_min"], a["u_max"])
+        )
         return q.H, q.f, q.A, q.l, q.u
 
     center = np.zeros(dim)
     center[6 + nu + 2 * Hp : 6 + 2 * nu + 2 * Hp] = -1.0  # u_min
-    center[6 + 2 * nu + 2 * Hp :] = 1.0                    # u_max
+    center[6 + 2 * nu + 2 * Hp :] = 1.0  # u_max
     return affine_qp(qp_of_theta, center)
 
 
@@ -104,8 +117,14 @@ def _collect_thetas(design: TruckMPCDesign, seeds: int, env_kwargs: dict) -> lis
     return thetas
 
 
-def build_law(design: TruckMPCDesign | None = None, seeds: int = 40, perturbations: int = 4,
-              env_kwargs: dict | None = None, path: Path | None = None, progress: bool = True) -> tuple[ExplicitLaw, dict]:
+def build_law(
+    design: TruckMPCDesign | None = None,
+    seeds: int = 40,
+    perturbations: int = 4,
+    env_kwargs: dict | None = None,
+    path: Path | None = None,
+    progress: bool = True,
+) -> tuple[ExplicitLaw, dict]:
     """Enumerate active sets on closed-loop and perturbed parameters, build and store the law."""
     import gymnasium as gym
     from tqdm.auto import tqdm
@@ -169,7 +188,9 @@ class TruckEMPC(TruckMPC):
     scenario speed); a given design (its ``v_design`` set) uses its one law.
     """
 
-    def __init__(self, design: TruckMPCDesign | None = None, law_path: Path | None = None, name: str = "empc") -> None:
+    def __init__(
+        self, design: TruckMPCDesign | None = None, law_path: Path | None = None, name: str = "empc"
+    ) -> None:
         if design is not None and design.v_design is None:
             raise ValueError("TruckEMPC needs a design with a fixed v_design (one law per speed)")
         super().__init__(design or EMPC_DESIGN, name=name)
@@ -231,18 +252,39 @@ def make_empc() -> TruckEMPC:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m vehgym.baselines.truck_empc", description="Build the stored explicit MPC law.")
+    ap = argparse.ArgumentParser(
+        prog="python -m vehgym.baselines.truck_empc",
+        description="Build the stored explicit MPC law.",
+    )
     sub = ap.add_subparsers(dest="cmd", required=True)
-    b = sub.add_parser("build", help="enumerate regions and write vehgym/baselines/data/truck_empc_v<speed>.json")
-    b.add_argument("--speeds", type=float, nargs="+", default=list(SPEED_BANDS), help="design speeds, m/s")
-    b.add_argument("--seeds", type=int, default=40, help="randomized closed-loop scenarios per speed")
-    b.add_argument("--perturbations", type=int, default=4, help="perturbed copies of every closed-loop parameter")
+    b = sub.add_parser(
+        "build", help="enumerate regions and write vehgym/baselines/data/truck_empc_v<speed>.json"
+    )
+    b.add_argument(
+        "--speeds", type=float, nargs="+", default=list(SPEED_BANDS), help="design speeds, m/s"
+    )
+    b.add_argument(
+        "--seeds", type=int, default=40, help="randomized closed-loop scenarios per speed"
+    )
+    b.add_argument(
+        "--perturbations",
+        type=int,
+        default=4,
+        help="perturbed copies of every closed-loop parameter",
+    )
     args = ap.parse_args(argv)
     for v in args.speeds:
         if v <= 2:
             ap.error(f"design speed must exceed 2 m/s, got {v}")
-        _, meta = build_law(dataclasses.replace(EMPC_DESIGN, v_design=v), seeds=args.seeds, perturbations=args.perturbations)
-        print(f"v_design {v:5.1f} m/s: " + ", ".join(f"{k} {val}" for k, val in meta.items() if k != "design"))
+        _, meta = build_law(
+            dataclasses.replace(EMPC_DESIGN, v_design=v),
+            seeds=args.seeds,
+            perturbations=args.perturbations,
+        )
+        print(
+            f"v_design {v:5.1f} m/s: "
+            + ", ".join(f"{k} {val}" for k, val in meta.items() if k != "design")
+        )
     return 0
 
 

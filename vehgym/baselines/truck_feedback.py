@@ -29,15 +29,15 @@ __all__ = ["TruckFeedbackController", "TruckFeedbackGains"]
 
 @dataclass(frozen=True)
 class TruckFeedbackGains:
-    k_e: float = 0.05        # rad/m, course per lateral error
-    k_ve: float = 0.0        # rad/(m/s), course per lateral velocity error (unused by default)
-    chi_max: float = 0.25    # rad, largest course angle asked for
-    k_chi: float = 1.5       # 1/s, yaw rate per course error
+    k_e: float = 0.05  # rad/m, course per lateral error
+    k_ve: float = 0.0  # rad/(m/s), course per lateral velocity error (unused by default)
+    chi_max: float = 0.25  # rad, largest course angle asked for
+    k_chi: float = 1.5  # 1/s, yaw rate per course error
     yaw_fraction: float = 0.8  # of mu g / v_x
-    ltr_soft: float = 0.5    # |LTR| where the yaw-rate reference starts shrinking
-    ltr_hard: float = 0.85   # |LTR| where it reaches zero
-    k_r: float = 1.0         # s, rear steer per yaw-rate error
-    k_brake: float = 4.0     # normalized brake per rad/s of yaw rate above the bound
+    ltr_soft: float = 0.5  # |LTR| where the yaw-rate reference starts shrinking
+    ltr_hard: float = 0.85  # |LTR| where it reaches zero
+    k_r: float = 1.0  # s, rear steer per yaw-rate error
+    k_brake: float = 4.0  # normalized brake per rad/s of yaw rate above the bound
 
 
 class TruckFeedbackController(Controller):

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..models.truck_linear import linear_truck_model
 from .base import Controller
-from .linear_mpc import LinearMPC, LinearModel, MPCConfig, discretize
+from .linear_mpc import LinearModel, LinearMPC, MPCConfig, discretize
 
 __all__ = ["TruckMPCDesign", "TruckMPC", "make_ars_mpc", "make_mpc"]
 
@@ -36,18 +36,18 @@ __all__ = ["TruckMPCDesign", "TruckMPC", "make_ars_mpc", "make_mpc"]
 class TruckMPCDesign:
     """Design parameters (sample time s, horizons in samples, weights on SI outputs)."""
 
-    Ts: float = 0.04              # an integer multiple of the env's dt; the MPC acts every Ts
-    Hp: int = 38                  # 1.52 s: under ~1 s the non-minimum-phase Y response fails (§9.1)
+    Ts: float = 0.04  # an integer multiple of the env's dt; the MPC acts every Ts
+    Hp: int = 38  # 1.52 s: under ~1 s the non-minimum-phase Y response fails (§9.1)
     Hc: int = 4
-    q_y: float = 1.0              # 1/m^2
+    q_y: float = 1.0  # 1/m^2
     q_ltr: float = 10.0
-    r_d_delta: float = 0.1        # 1/rad^2 per sample (spec §3.4 guess)
-    r_d_rho: float = 1e-2         # 1/kN^2 per sample (spec's 1e-8 per N^2)
-    r_rho: float = 1e-2           # 1/kN^2: braking slows the truck, which the model ignores
+    r_d_delta: float = 0.1  # 1/rad^2 per sample (spec §3.4 guess)
+    r_d_rho: float = 1e-2  # 1/kN^2 per sample (spec's 1e-8 per N^2)
+    r_rho: float = 1e-2  # 1/kN^2: braking slows the truck, which the model ignores
     delta_r_max_deg: float = 15.0
     delta_r_rate_deg: float = 30.0  # deg/s
-    rho_max_kN: float = 40.0      # T_b,max / r_w
-    rho_rate_kN: float = 200.0    # kN/s
+    rho_max_kN: float = 40.0  # T_b,max / r_w
+    rho_rate_kN: float = 200.0  # kN/s
     ltr_band: float = 0.8
     yaw_fraction: float = 1.0
     brake_gate: float = 0.8
@@ -56,8 +56,8 @@ class TruckMPCDesign:
     backend: str = "daqp"
     braking: bool = True
     v_design: float | None = None  # model speed, m/s; None: the scenario's speed at each reset
-    preview: bool = True          # False: Y_ref and δ_f held at their current values (MATLAB's
-                                  # explicit-MPC convention; what the explicit law is built on)
+    preview: bool = True  # False: Y_ref and δ_f held at their current values (MATLAB's
+    # explicit-MPC convention; what the explicit law is built on)
 
 
 class TruckMPC(Controller):
@@ -93,10 +93,20 @@ class TruckMPC(Controller):
         else:
             u_min, u_max, du, R_du, R_u = [-dr_max], [dr_max], [ddr], [d.r_d_delta], None
         cfg = MPCConfig(
-            Hp=d.Hp, Hc=d.Hc, Q=[d.q_y, d.q_ltr, 0.0], R_du=R_du, R_u=R_u,
-            u_min=u_min, u_max=u_max, du_min=[-x for x in du], du_max=du,
-            y_min=[-np.inf, -d.ltr_band, -r_lim], y_max=[np.inf, d.ltr_band, r_lim],
-            slack_l1=d.slack_l1, slack_l2=d.slack_l2, backend=d.backend,
+            Hp=d.Hp,
+            Hc=d.Hc,
+            Q=[d.q_y, d.q_ltr, 0.0],
+            R_du=R_du,
+            R_u=R_u,
+            u_min=u_min,
+            u_max=u_max,
+            du_min=[-x for x in du],
+            du_max=du,
+            y_min=[-np.inf, -d.ltr_band, -r_lim],
+            y_max=[np.inf, d.ltr_band, r_lim],
+            slack_l1=d.slack_l1,
+            slack_l2=d.slack_l2,
+            backend=d.backend,
         )
         self.mpc = LinearMPC(model, cfg)
         self._alpha_max = p.alpha_r_peak
@@ -118,7 +128,9 @@ class TruckMPC(Controller):
         self._i = u.obs_index
         every = self.design.Ts / u.dt
         if abs(every - round(every)) > 1e-9 or round(every) < 1:
-            raise ValueError(f"MPC sample time Ts = {self.design.Ts} s must be a multiple of the env dt = {u.dt} s")
+            raise ValueError(
+                f"MPC sample time Ts = {self.design.Ts} s must be a multiple of the env dt = {u.dt} s"
+            )
         # Holding each move for exactly Ts keeps the rate bounds (per sample) physical.
         self._every = int(round(every))
         self._step = 0
@@ -129,7 +141,17 @@ class TruckMPC(Controller):
         """MPC state [v_y, Y, ψ̇, ψ, φ̇, φ] from the observation (Y = error + Y_ref(t))."""
         i, env = self._i, self.env
         Y = float(obs[i["lateral_error"]]) + float(env.scenario.y_ref(env.time))
-        return np.array([obs[i["v_y"]], Y, obs[i["yaw_rate"]], obs[i["psi"]], obs[i["roll_rate"]], obs[i["phi"]]], float)
+        return np.array(
+            [
+                obs[i["v_y"]],
+                Y,
+                obs[i["yaw_rate"]],
+                obs[i["psi"]],
+                obs[i["roll_rate"]],
+                obs[i["phi"]],
+            ],
+            float,
+        )
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         k = self._step
@@ -173,8 +195,13 @@ class TruckMPC(Controller):
         """Implicit MPC: first move u0 of the QP for ``args`` (solver status in ``last_solution``)."""
         Hp = self.design.Hp
         r = np.column_stack([args["y_ref"], np.zeros(Hp), np.zeros(Hp)])
-        sol = self.mpc.solve(args["x"], args["u_prev"], r, args["delta_f"][:, None],
-                             u_bounds=(args["u_min"], args["u_max"]))
+        sol = self.mpc.solve(
+            args["x"],
+            args["u_prev"],
+            r,
+            args["delta_f"][:, None],
+            u_bounds=(args["u_min"], args["u_max"]),
+        )
         self.last_solution = sol
         return np.asarray(sol.u0, float)
 
@@ -199,9 +226,9 @@ class TruckMPC(Controller):
             return out
         Mz = 0.5 * p.t_w * (rho[0] - rho[1])
         T = 2.0 * abs(Mz) * p.r_w / p.t_w
-        if yaw_rate > 0 and Mz < 0:       # brake right rear to yaw right
+        if yaw_rate > 0 and Mz < 0:  # brake right rear to yaw right
             out[1] = T / env.brake_torque_max
-        elif yaw_rate < 0 and Mz > 0:     # brake left rear to yaw left
+        elif yaw_rate < 0 and Mz > 0:  # brake left rear to yaw left
             out[0] = T / env.brake_torque_max
         return np.clip(out, 0.0, 1.0)
 

@@ -152,17 +152,21 @@ class ExactCancellationController(_SlipController):
         u, lam, lam_d, T_d, T_b = self._read(obs)
         e = lam_d - lam
         mu_n = bk.mu_signed(lam, self._surf)
-        T_c = (self._I_w * u / self._R_e) * (self._k(lam) * self._F_z * mu_n / u + self.gains.K_P * e)
+        T_c = (self._I_w * u / self._R_e) * (
+            self._k(lam) * self._F_z * mu_n / u + self.gains.K_P * e
+        )
         return self._action(T_c, T_d, T_b)
 
 
 @dataclass(frozen=True)
 class AdaptiveGains:
-    K_P: float = 50.0        # 1/s, spec §8.1 [GUESS]
-    gamma: float = 5e7       # spec §8.1 [GUESS]
+    K_P: float = 50.0  # 1/s, spec §8.1 [GUESS]
+    gamma: float = 5e7  # spec §8.1 [GUESS]
     theta0_frac: float = 0.5  # θ̂(0) / F_z, spec §8.1 [GUESS]
     theta_max_frac: float = 1.5  # projection bound θ̂ <= 1.5 F_z (above every Table 2.1 μ_max)
-    gain_cap: float = 0.3   # largest per-step adaptation loop gain (dt k/u)^2 γ (discretization guard)
+    gain_cap: float = (
+        0.3  # largest per-step adaptation loop gain (dt k/u)^2 γ (discretization guard)
+    )
 
 
 class AdaptiveSlipController(_SlipController):
@@ -195,19 +199,21 @@ class AdaptiveSlipController(_SlipController):
         # continuous law's effective gain grows like 1/u^2 and a 10 ms update goes unstable near
         # u_stop (seen on snow).  Cap it so that this per-step loop gain stays <= gain_cap.
         gamma = np.minimum(g.gamma, g.gain_cap * (u / (self._dt * k)) ** 2)
-        self.theta_hat = np.clip(self.theta_hat + self._dt * gamma * e * k / u, 0.0, g.theta_max_frac * self._F_z0)
+        self.theta_hat = np.clip(
+            self.theta_hat + self._dt * gamma * e * k / u, 0.0, g.theta_max_frac * self._F_z0
+        )
         return self._action(T_c, T_d, T_b)
 
 
 @dataclass(frozen=True)
 class OnOffGains:
-    band_low: float = 0.02      # increase the torque while λ < λ_d − band_low
-    band_high: float = 0.03     # release while λ > λ_d + band_high; hold in between
+    band_low: float = 0.02  # increase the torque while λ < λ_d − band_low
+    band_high: float = 0.03  # release while λ > λ_d + band_high; hold in between
     rate_first: float = 15000.0  # N m/s, first application (until λ first reaches λ_d − band_low)
-    rate_up: float = 3000.0     # N m/s, later increases
+    rate_up: float = 3000.0  # N m/s, later increases
     rate_down: float = 15000.0  # N m/s, release
-    u_cutoff: float = 2.0       # m/s, below: ABS off, the driver demand passes (the env stops at u_stop)
-    t_lead: float = 0.03        # s, thresholds act on the slip extrapolated by t_lead (slip-rate lead)
+    u_cutoff: float = 2.0  # m/s, below: ABS off, the driver demand passes (the env stops at u_stop)
+    t_lead: float = 0.03  # s, thresholds act on the slip extrapolated by t_lead (slip-rate lead)
 
 
 class OnOffABS(_SlipController):
@@ -248,17 +254,20 @@ class OnOffABS(_SlipController):
         release = lam_x > lam_d + g.band_high
         apply = lam_x < lam_d - g.band_low
         up = np.where(self._first, g.rate_first, g.rate_up) * self._dt
-        T = np.where(release, np.minimum(self._T, T_b) - g.rate_down * self._dt,
-                     np.where(apply, self._T + up, self._T))
+        T = np.where(
+            release,
+            np.minimum(self._T, T_b) - g.rate_down * self._dt,
+            np.where(apply, self._T + up, self._T),
+        )
         self._T = np.clip(T, 0.0, T_d)
         return self._action(self._T, T_d, T_b)
 
 
 @dataclass(frozen=True)
 class PIDGains:
-    K_p: float = 60.0   # 1/s, proportional gain in slip-rate units (scaled by I_w u / R_e)
+    K_p: float = 60.0  # 1/s, proportional gain in slip-rate units (scaled by I_w u / R_e)
     K_i: float = 700.0  # 1/s², integral gain (scaled by I_w u / R_e)
-    K_d: float = 0.0    # -, derivative gain on the slip (scaled by I_w u / R_e)
+    K_d: float = 0.0  # -, derivative gain on the slip (scaled by I_w u / R_e)
 
 
 class SlipPIDController(_SlipController):
@@ -348,9 +357,13 @@ class SlipMPCController(_SlipController):
     def reset(self, env) -> None:
         super().reset(env)
         if self.config.friction not in ("measured", "nominal"):
-            raise ValueError(f"SlipMPCConfig.friction must be 'measured' or 'nominal', got {self.config.friction!r}")
+            raise ValueError(
+                f"SlipMPCConfig.friction must be 'measured' or 'nominal', got {self.config.friction!r}"
+            )
         act = self.env.model.nominal.actuator
-        self._rate_step = float(act.rate_max) * self._dt if math.isfinite(act.rate_max) else self._Tmax
+        self._rate_step = (
+            float(act.rate_max) * self._dt if math.isfinite(act.rate_max) else self._Tmax
+        )
         # An ideal actuator applies the new torque for the whole period; a lagged, rate-limited
         # one (with the lag compensator) moves roughly linearly: mean of old and new.
         self._w_new = 1.0 if act.is_ideal else 0.5
@@ -360,7 +373,7 @@ class SlipMPCController(_SlipController):
         self._n_solves = 0
 
     def _build(self, j, u, lam0, T0, delta, mu_meas):
-        from .linear_mpc import LinearMPC, LinearModel, MPCConfig
+        from .linear_mpc import LinearModel, LinearMPC, MPCConfig
 
         cfg = self.config
         if cfg.friction == "measured":
@@ -384,9 +397,18 @@ class SlipMPCController(_SlipController):
         model = LinearModel(A=A, B=B, C=np.array([[1.0, 0.0]]), e=e)
         r = self._rate_step
         mcfg = MPCConfig(
-            Hp=cfg.Hp, Hc=cfg.Hc, Q=[1.0 / cfg.slip_tol**2], R_du=[1.0 / cfg.move_tol**2],
-            u_min=[0.0], u_max=[self._Tmax], du_min=[-r], du_max=[r], y_max=[cfg.slip_max],
-            backend=cfg.backend, slack_l1=1e5, slack_l2=1e6,
+            Hp=cfg.Hp,
+            Hc=cfg.Hc,
+            Q=[1.0 / cfg.slip_tol**2],
+            R_du=[1.0 / cfg.move_tol**2],
+            u_min=[0.0],
+            u_max=[self._Tmax],
+            du_min=[-r],
+            du_max=[r],
+            y_max=[cfg.slip_max],
+            backend=cfg.backend,
+            slack_l1=1e5,
+            slack_l2=1e6,
         )
         return LinearMPC(model, mcfg), model
 
@@ -402,7 +424,9 @@ class SlipMPCController(_SlipController):
             lam0 = min(max(float(lam[j]), 0.0), 0.95)
             mpc, model = self._build(j, u, lam0, float(T_b[j]), float(self._delta[j]), mu_meas)
             x0 = np.array([float(lam[j]), float(T_b[j])])
-            sol = mpc.solve(x0, [float(T_b[j])], np.full(self.config.Hp, lam_d), u_bounds=([0.0], [hi]))
+            sol = mpc.solve(
+                x0, [float(T_b[j])], np.full(self.config.Hp, lam_d), u_bounds=([0.0], [hi])
+            )
             self._n_solves += 1
             self._n_fallback += int(sol.used_fallback)
             v[j] = float(sol.u0[0])

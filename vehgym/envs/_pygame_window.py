@@ -33,7 +33,9 @@ class PygameWindow:
             self._window = pg.display.set_mode((w, h))
             pg.display.set_caption(self.caption)
             self._clock = pg.time.Clock()
-        self._window.blit(pg.surfarray.make_surface(np.transpose(frame[..., :3], (1, 0, 2))), (0, 0))
+        self._window.blit(
+            pg.surfarray.make_surface(np.transpose(frame[..., :3], (1, 0, 2))), (0, 0)
+        )
         for event in pg.event.get():
             if event.type == pg.QUIT:
                 self.close()

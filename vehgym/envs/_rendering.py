@@ -26,7 +26,9 @@ class RenderMixin:
 
     def render(self):
         if self.render_mode is None:
-            gym.logger.warn(f"{self.ENV_ID}: render() called without a render_mode; pass render_mode to gym.make")
+            gym.logger.warn(
+                f"{self.ENV_ID}: render() called without a render_mode; pass render_mode to gym.make"
+            )
             return None
         if self.scenario is None:
             raise RuntimeError(f"{self.ENV_ID}: call reset() before render()")

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
@@ -39,7 +40,9 @@ def check_action(env_id: str, action: Any, shape: tuple[int, ...]) -> tuple[np.n
     bad = ~np.isfinite(a)
     if bad.any():
         idx = np.flatnonzero(bad).tolist()
-        raise ValueError(f"{env_id}: action has non-finite entries at index {idx}: {a.ravel()[idx].tolist()}")
+        raise ValueError(
+            f"{env_id}: action has non-finite entries at index {idx}: {a.ravel()[idx].tolist()}"
+        )
     clipped = np.clip(a, -1.0, 1.0)
     return clipped, int(np.count_nonzero(clipped != a))
 
@@ -53,9 +56,13 @@ def coerce_dataclass(env_id: str, value: Any, cls: type, base: Any, what: str) -
         return value
     if isinstance(value, dict):
         valid = [f.name for f in dataclasses.fields(cls)]
-        reject_unknown_kwargs(f"{env_id} {what}", {k: v for k, v in value.items() if k not in valid}, valid)
+        reject_unknown_kwargs(
+            f"{env_id} {what}", {k: v for k, v in value.items() if k not in valid}, valid
+        )
         try:
             return dataclasses.replace(base, **value)
         except ValueError as e:
             raise ValueError(f"{env_id}: {what}: {e}") from None
-    raise ValueError(f"{env_id}: {what} must be a {cls.__name__}, a dict of overrides or None, got {type(value).__name__}")
+    raise ValueError(
+        f"{env_id}: {what} must be a {cls.__name__}, a dict of overrides or None, got {type(value).__name__}"
+    )

@@ -22,29 +22,39 @@ __all__ = ["TruckCostWeights"]
 class TruckCostWeights:
     """Stage-cost weights and reward scaling of TruckRollover-v0 (physical units)."""
 
-    q_y: float = 1.0          # 1/m^2, lateral position error (S_q[0])
-    q_ltr: float = 10.0       # LTR^2 (S_q[1])
-    r_delta_r: float = 0.1    # 1/rad^2, rear-steer move per step (S_r[0])
-    r_rho: float = 1e-8       # 1/N^2, rear brake-force move per step, each side (S_r[1:])
-    u_rho: float = 1e-8       # 1/N^2, rear brake force itself, each side (the MPC's R_u on ρ)
-    ltr_band: float = 0.8     # |LTR| above which the soft-constraint penalty starts (spec §3.5)
+    q_y: float = 1.0  # 1/m^2, lateral position error (S_q[0])
+    q_ltr: float = 10.0  # LTR^2 (S_q[1])
+    r_delta_r: float = 0.1  # 1/rad^2, rear-steer move per step (S_r[0])
+    r_rho: float = 1e-8  # 1/N^2, rear brake-force move per step, each side (S_r[1:])
+    u_rho: float = 1e-8  # 1/N^2, rear brake force itself, each side (the MPC's R_u on ρ)
+    ltr_band: float = 0.8  # |LTR| above which the soft-constraint penalty starts (spec §3.5)
     band_weight: float = 1000.0
     cost_scale: float = 100.0  # reward = -cost / cost_scale: a 10 m error costs -1 per step
-    cost_cap: float = 5.0      # per-step scaled cost cap (and per remaining step at termination)
+    cost_cap: float = 5.0  # per-step scaled cost cap (and per remaining step at termination)
     lift_penalty: float = 1.0  # extra per-step penalty while a side's wheels are lifted
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"TruckCostWeights.{f.name} must be a finite number >= 0, got {v!r}")
+                raise ValueError(
+                    f"TruckCostWeights.{f.name} must be a finite number >= 0, got {v!r}"
+                )
         if self.cost_scale <= 0 or self.cost_cap <= 0:
             raise ValueError("cost_scale and cost_cap must be > 0")
         if not 0 < self.ltr_band <= 1:
             raise ValueError(f"ltr_band must be in (0, 1], got {self.ltr_band}")
 
-    def stage_cost(self, lateral_error: float, ltr: float, d_delta_r: float, d_rho_rl: float, d_rho_rr: float,
-                   rho_rl: float = 0.0, rho_rr: float = 0.0) -> float:
+    def stage_cost(
+        self,
+        lateral_error: float,
+        ltr: float,
+        d_delta_r: float,
+        d_rho_rl: float,
+        d_rho_rr: float,
+        rho_rl: float = 0.0,
+        rho_rr: float = 0.0,
+    ) -> float:
         """Unscaled stage cost ℓ (dimensionless): tracking + LTR + input moves + braking + LTR band.
 
         Brake forces ρ and their moves in N (ρ = T_b / r_w), steer moves in rad per step.

@@ -250,9 +250,10 @@ class TruckRenderer:
         if st["t"] < self._last_t - 1e-9:
             self.reset()
         self._last_t = st["t"]
-        if not self._trail or math.hypot(
-            st["X"] - self._trail[-1][0], st["Y"] - self._trail[-1][1]
-        ) > 0.4:
+        if (
+            not self._trail
+            or math.hypot(st["X"] - self._trail[-1][0], st["Y"] - self._trail[-1][1]) > 0.4
+        ):
             self._trail.append((st["X"], st["Y"]))
         if not self._hist or st["t"] > self._hist[-1][0] + 1e-9:
             rr = st["r"] / st["r_lim"] if st["r_lim"] > 0 else 0.0
@@ -388,8 +389,14 @@ class TruckRenderer:
         while x_tick < x_cam0 + R.width / s:
             px, _ = to_screen(x_tick, lo)
             pg.draw.line(surf, _TEXT_DIM, (px, sy(lo)), (px, sy(lo) + 5 * self._k), 1)
-            self._text(surf, f"{x_tick:.0f}", (px, sy(lo) + 6 * self._k), _TEXT_DIM,
-                       self._font_small, "midtop")
+            self._text(
+                surf,
+                f"{x_tick:.0f}",
+                (px, sy(lo) + 6 * self._k),
+                _TEXT_DIM,
+                self._font_small,
+                "midtop",
+            )
             x_tick += 10.0
 
         # reference path
@@ -412,10 +419,17 @@ class TruckRenderer:
             pg.draw.aalines(surf, _TRAIL, False, pts)
 
         self._draw_truck(surf, to_screen, st["X"], st["Y"], st["psi"], st)
-        self._text(surf, "top view", (R.left + 6 * self._k, R.top + 4 * self._k), _TEXT,
-                   self._font_small)
-        self._text(surf, "reference", (R.right - 6 * self._k, R.top + 4 * self._k), _PATH,
-                   self._font_small, "topright")
+        self._text(
+            surf, "top view", (R.left + 6 * self._k, R.top + 4 * self._k), _TEXT, self._font_small
+        )
+        self._text(
+            surf,
+            "reference",
+            (R.right - 6 * self._k, R.top + 4 * self._k),
+            _PATH,
+            self._font_small,
+            "topright",
+        )
         surf.set_clip(prev_clip)
 
     def _draw_inset(self, surf, st):
@@ -425,8 +439,7 @@ class TruckRenderer:
         pg.draw.rect(surf, _PANEL, R)
         prev_clip = surf.get_clip()
         surf.set_clip(R)
-        self._text(surf, "zoom", (R.left + 6 * k, R.top + 4 * k), _TEXT_DIM,
-                   self._font_small)
+        self._text(surf, "zoom", (R.left + 6 * k, R.top + 4 * k), _TEXT_DIM, self._font_small)
         span_x = self._body_len + 1.0
         span_y = self._body_wid + 2.2  # room for the load labels
         zs = min((R.width - 8) / span_x, (R.height - 24 * k) / span_y)
@@ -452,16 +465,26 @@ class TruckRenderer:
             fz = st["fz"][i]
             col = _LIFTED if st["lifted"][i] else _TEXT
             label = "lifted" if st["lifted"][i] else f"{fz / 1e3:.1f} kN"
-            self._text(surf, label, (px, py), col, self._font_small,
-                       "midbottom" if yb > 0 else "midtop")
+            self._text(
+                surf, label, (px, py), col, self._font_small, "midbottom" if yb > 0 else "midtop"
+            )
         beta = math.degrees(math.atan2(st["v_y"], max(abs(st["v_x"]), 1e-3)))
-        self._text(surf, f"beta {beta:+.1f}\u00b0", (R.right - 6 * k, R.top + 4 * k), _PATH,
-                   self._font_small, "topright")
+        self._text(
+            surf,
+            f"beta {beta:+.1f}\u00b0",
+            (R.right - 6 * k, R.top + 4 * k),
+            _PATH,
+            self._font_small,
+            "topright",
+        )
         self._text(
             surf,
             f"steer f {math.degrees(st['delta_f']):+.2f}\u00b0  "
             f"r {math.degrees(st['delta_r']):+.2f}\u00b0",
-            (R.left + 6 * k, R.bottom - 4 * k), _TEXT_DIM, self._font_small, "bottomleft",
+            (R.left + 6 * k, R.bottom - 4 * k),
+            _TEXT_DIM,
+            self._font_small,
+            "bottomleft",
         )
         surf.set_clip(prev_clip)
 
@@ -471,14 +494,24 @@ class TruckRenderer:
         R = self._hist_rect
         pg.draw.rect(surf, _PANEL, R)
         pad_l, pad_r, pad_t, pad_b = 30 * k, 8 * k, 20 * k, 16 * k
-        P = pg.Rect(int(R.left + pad_l), int(R.top + pad_t), int(R.width - pad_l - pad_r),
-                    int(R.height - pad_t - pad_b))
+        P = pg.Rect(
+            int(R.left + pad_l),
+            int(R.top + pad_t),
+            int(R.width - pad_l - pad_r),
+            int(R.height - pad_t - pad_b),
+        )
         if P.width < 10 or P.height < 10:
             return
         r = self._text(surf, "LTR", (R.left + 6 * k, R.top + 4 * k), _OK, self._font_small)
         self._text(surf, "r / r_lim", (r.right + 10 * k, R.top + 4 * k), _YAW, self._font_small)
-        self._text(surf, f"last {_HIST_SECONDS:.0f} s", (R.right - 6 * k, R.top + 4 * k),
-                   _TEXT_DIM, self._font_small, "topright")
+        self._text(
+            surf,
+            f"last {_HIST_SECONDS:.0f} s",
+            (R.right - 6 * k, R.top + 4 * k),
+            _TEXT_DIM,
+            self._font_small,
+            "topright",
+        )
         y_max = 1.25
 
         def vy(v):
@@ -491,8 +524,14 @@ class TruckRenderer:
                 pg.draw.line(surf, col, (xd, y), (min(xd + 4 * k, P.right), y), 1)
         pg.draw.line(surf, _DIVIDER, (P.left, vy(0)), (P.right, vy(0)), 1)
         for lvl in (1.0, 0.0, -1.0):
-            self._text(surf, f"{lvl:+.0f}" if lvl else "0", (P.left - 4 * k, vy(lvl)), _TEXT_DIM,
-                       self._font_small, "midright")
+            self._text(
+                surf,
+                f"{lvl:+.0f}" if lvl else "0",
+                (P.left - 4 * k, vy(lvl)),
+                _TEXT_DIM,
+                self._font_small,
+                "midright",
+            )
         t_now = st["t"]
         t0 = t_now - _HIST_SECONDS
         h = [e for e in self._hist if e[0] >= t0]
@@ -502,10 +541,17 @@ class TruckRenderer:
             for col_idx, col in ((2, _YAW), (1, _OK)):
                 pts = list(zip(xs, [vy(v) for v in arr[:, col_idx]]))
                 pg.draw.aalines(surf, col, False, pts)
-        self._text(surf, f"t - {_HIST_SECONDS:.0f} s", (P.left, P.bottom + 2 * k), _TEXT_DIM,
-                   self._font_small, "topleft")
-        self._text(surf, "now", (P.right, P.bottom + 2 * k), _TEXT_DIM, self._font_small,
-                   "topright")
+        self._text(
+            surf,
+            f"t - {_HIST_SECONDS:.0f} s",
+            (P.left, P.bottom + 2 * k),
+            _TEXT_DIM,
+            self._font_small,
+            "topleft",
+        )
+        self._text(
+            surf, "now", (P.right, P.bottom + 2 * k), _TEXT_DIM, self._font_small, "topright"
+        )
 
     def _draw_rear_view(self, surf, st):
         pg, k = self._pg, self._k
@@ -513,8 +559,13 @@ class TruckRenderer:
         prev_clip = surf.get_clip()
         surf.set_clip(R)  # a large roll angle must not spill into the left panels
         pg.draw.rect(surf, _SKY, R)
-        self._text(surf, "rear view (looking forward)", (R.left + 8 * k, R.top + 6 * k), _TEXT,
-                   self._font_small)
+        self._text(
+            surf,
+            "rear view (looking forward)",
+            (R.left + 8 * k, R.top + 6 * k),
+            _TEXT,
+            self._font_small,
+        )
         gauge_w = int(round(58 * k))
         view_w = R.width - gauge_w
         # metres -> px: fit about 3.4 m across and the body height
@@ -545,17 +596,27 @@ class TruckRenderer:
 
         hw = self._t_w / 2
         # axle (unsprung, not rolled) and the wheels
-        pg.draw.line(surf, _WHEEL, to_screen(hw, self._r_w), to_screen(-hw, self._r_w),
-                     max(2, int(4 * k)))
+        pg.draw.line(
+            surf, _WHEEL, to_screen(hw, self._r_w), to_screen(-hw, self._r_w), max(2, int(4 * k))
+        )
         # sprung body: chassis frame + box, rolled about the roll axis
         z_frame0, z_frame1 = 2 * self._r_w - 0.05, 2 * self._r_w + 0.2
         z_box0 = z_frame1
         # suspension links from the axle to the frame
         for yy in (0.55 * hw, -0.55 * hw):
-            pg.draw.line(surf, (140, 140, 150), to_screen(yy, self._r_w), rolled(yy, z_frame0),
-                         max(1, int(2 * k)))
-        self._poly(surf, body_rect(0.55 * hw + 0.1, -0.55 * hw - 0.1, z_frame0, z_frame1),
-                   (60, 62, 70), _BODY_EDGE)
+            pg.draw.line(
+                surf,
+                (140, 140, 150),
+                to_screen(yy, self._r_w),
+                rolled(yy, z_frame0),
+                max(1, int(2 * k)),
+            )
+        self._poly(
+            surf,
+            body_rect(0.55 * hw + 0.1, -0.55 * hw - 0.1, z_frame0, z_frame1),
+            (60, 62, 70),
+            _BODY_EDGE,
+        )
         bw = self._body_wid / 2
         self._poly(surf, body_rect(bw, -bw, z_box0, top_z), _BODY, _BODY_EDGE)
         # a stripe on the box makes the roll angle easier to read
@@ -580,8 +641,14 @@ class TruckRenderer:
                 pg.draw.rect(surf, _load_colour(ratio), fill)
             edge = _LIFTED if lifted else (_BRAKE if braked else (150, 150, 155))
             pg.draw.rect(surf, edge, slot, max(1, int(round((3 if (lifted or braked) else 1) * k))))
-            self._text(surf, "R" if rear else "F", (slot.centerx, ground_y + 2 * k), _TEXT_DIM,
-                       self._font_small, "midtop")
+            self._text(
+                surf,
+                "R" if rear else "F",
+                (slot.centerx, ground_y + 2 * k),
+                _TEXT_DIM,
+                self._font_small,
+                "midtop",
+            )
         # vertical reference through the roll axis and the rolled body centre line
         for zz in np.arange(0.0, top_z + 0.4, 0.2):
             a = to_screen(0.0, zz)
@@ -595,23 +662,48 @@ class TruckRenderer:
         self._text(surf, "CG", (cg[0] + 6 * k, cg[1]), _CG, self._font_small, "midleft")
 
         # labels: roll angle, side names, loads
-        self._text(surf, f"roll phi = {math.degrees(phi):+.2f}\u00b0", (cx, R.top + 26 * k),
-                   _TEXT, self._font, "midtop")
+        self._text(
+            surf,
+            f"roll phi = {math.degrees(phi):+.2f}\u00b0",
+            (cx, R.top + 26 * k),
+            _TEXT,
+            self._font,
+            "midtop",
+        )
         fz = st["fz"]
         yl = ground_y + 22 * k
         for name, load, lifted_pair, anchor, px in (
-            ("left", fz[0] + fz[2], st["lifted"][0] and st["lifted"][2], "topleft",
-             R.left + 8 * k),
-            ("right", fz[1] + fz[3], st["lifted"][1] and st["lifted"][3], "topright",
-             R.left + view_w - 8 * k),
+            ("left", fz[0] + fz[2], st["lifted"][0] and st["lifted"][2], "topleft", R.left + 8 * k),
+            (
+                "right",
+                fz[1] + fz[3],
+                st["lifted"][1] and st["lifted"][3],
+                "topright",
+                R.left + view_w - 8 * k,
+            ),
         ):
-            self._text(surf, f"{name} {load / 1e3:.1f} kN", (px, yl),
-                       _LIFTED if lifted_pair else _TEXT, self._font_small, anchor)
-        self._text(surf, "tire: width = F_z (2x static full)", (cx, R.bottom - 6 * k), _TEXT_DIM,
-                   self._font_small, "midbottom")
+            self._text(
+                surf,
+                f"{name} {load / 1e3:.1f} kN",
+                (px, yl),
+                _LIFTED if lifted_pair else _TEXT,
+                self._font_small,
+                anchor,
+            )
+        self._text(
+            surf,
+            "tire: width = F_z (2x static full)",
+            (cx, R.bottom - 6 * k),
+            _TEXT_DIM,
+            self._font_small,
+            "midbottom",
+        )
 
-        self._draw_ltr_gauge(surf, st, pg.Rect(R.left + view_w, R.top + int(44 * k), gauge_w,
-                                               ground_y - R.top - int(44 * k)))
+        self._draw_ltr_gauge(
+            surf,
+            st,
+            pg.Rect(R.left + view_w, R.top + int(44 * k), gauge_w, ground_y - R.top - int(44 * k)),
+        )
         surf.set_clip(prev_clip)
 
     def _draw_ltr_gauge(self, surf, st, G):
@@ -636,7 +728,14 @@ class TruckRenderer:
             y = gy(v)
             col = _LIFTED if abs(v) == 1.0 else (_WARN if v else _TEXT_DIM)
             pg.draw.line(surf, col, (bar.left - 3 * k, y), (bar.right + 3 * k, y), 2 if v else 1)
-            self._text(surf, "0" if not v else f"{v:+.1f}".replace(".0", ""),
-                       (bar.right + 5 * k, y), col, self._font_small, "midleft")
-        self._text(surf, "LTR", (bar.centerx, bar.top - 3 * k), _TEXT, self._font_small,
-                   "midbottom")
+            self._text(
+                surf,
+                "0" if not v else f"{v:+.1f}".replace(".0", ""),
+                (bar.right + 5 * k, y),
+                col,
+                self._font_small,
+                "midleft",
+            )
+        self._text(
+            surf, "LTR", (bar.centerx, bar.top - 3 * k), _TEXT, self._font_small, "midbottom"
+        )

@@ -111,10 +111,20 @@ __all__ = ["TruckRolloverEnv", "OBS_NAMES", "OBS_INDEX"]
 
 ENV_ID = "TruckRollover-v0"
 _BASE_OBS = (
-    ("v_x", 0.0, 40.0), ("v_y", -20.0, 20.0), ("yaw_rate", -3.0, 3.0), ("psi", -math.pi, math.pi),
-    ("phi", -0.5, 0.5), ("roll_rate", -3.0, 3.0), ("a_y", -30.0, 30.0), ("ltr", -2.0, 2.0),
-    ("lateral_error", -100.0, 100.0), ("delta_f", -0.6, 0.6), ("yaw_rate_limit", 0.0, 10.0),
-    ("prev_delta_r", -1.0, 1.0), ("prev_brake_rl", -1.0, 1.0), ("prev_brake_rr", -1.0, 1.0),
+    ("v_x", 0.0, 40.0),
+    ("v_y", -20.0, 20.0),
+    ("yaw_rate", -3.0, 3.0),
+    ("psi", -math.pi, math.pi),
+    ("phi", -0.5, 0.5),
+    ("roll_rate", -3.0, 3.0),
+    ("a_y", -30.0, 30.0),
+    ("ltr", -2.0, 2.0),
+    ("lateral_error", -100.0, 100.0),
+    ("delta_f", -0.6, 0.6),
+    ("yaw_rate_limit", 0.0, 10.0),
+    ("prev_delta_r", -1.0, 1.0),
+    ("prev_brake_rl", -1.0, 1.0),
+    ("prev_brake_rr", -1.0, 1.0),
 )
 _RANDOMIZED = ("m_s", "h", "I_xx", "k_phi", "C_f", "C_r")
 _AUX = {name: i for i, name in enumerate(tm.AUX_NAMES)}
@@ -125,7 +135,11 @@ def _obs_layout(points: int) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
     rows += [(f"y_ref_rel_{i}", -100.0, 100.0) for i in range(1, points + 1)]
     rows += [(f"delta_f_preview_{i}", -0.6, 0.6) for i in range(1, points + 1)]
     names = tuple(r[0] for r in rows)
-    return names, np.array([r[1] for r in rows], np.float32), np.array([r[2] for r in rows], np.float32)
+    return (
+        names,
+        np.array([r[1] for r in rows], np.float32),
+        np.array([r[2] for r in rows], np.float32),
+    )
 
 
 OBS_NAMES, _, _ = _obs_layout(5)
@@ -157,21 +171,59 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         **unknown: Any,
     ) -> None:
         reject_unknown_kwargs(ENV_ID, unknown, _VALID_KWARGS)
-        require(ENV_ID, render_mode is None or render_mode in self.metadata["render_modes"],
-                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        require(ENV_ID, isinstance(dt, (int, float)) and 0.001 <= dt <= 0.2, f"dt must be in [0.001, 0.2] s, got {dt!r}")
-        require(ENV_ID, isinstance(preview_points, int) and 1 <= preview_points <= 50,
-                f"preview_points must be an int in [1, 50], got {preview_points!r}")
-        require(ENV_ID, 0 < preview_horizon <= 5, f"preview_horizon must be in (0, 5] s, got {preview_horizon!r}")
-        require(ENV_ID, 0 < delta_r_max_deg <= 30, f"delta_r_max_deg must be in (0, 30], got {delta_r_max_deg!r}")
-        require(ENV_ID, 0 <= brake_torque_max <= 1e5, f"brake_torque_max must be in [0, 1e5] N m, got {brake_torque_max!r}")
-        require(ENV_ID, 0 <= param_randomization < 0.5, f"param_randomization must be in [0, 0.5), got {param_randomization!r}")
-        require(ENV_ID, rollover_lift_time >= 0, f"rollover_lift_time must be >= 0 s, got {rollover_lift_time!r}")
-        require(ENV_ID, max_lateral_error > 0, f"max_lateral_error must be > 0 m, got {max_lateral_error!r}")
+        require(
+            ENV_ID,
+            render_mode is None or render_mode in self.metadata["render_modes"],
+            f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}",
+        )
+        require(
+            ENV_ID,
+            isinstance(dt, (int, float)) and 0.001 <= dt <= 0.2,
+            f"dt must be in [0.001, 0.2] s, got {dt!r}",
+        )
+        require(
+            ENV_ID,
+            isinstance(preview_points, int) and 1 <= preview_points <= 50,
+            f"preview_points must be an int in [1, 50], got {preview_points!r}",
+        )
+        require(
+            ENV_ID,
+            0 < preview_horizon <= 5,
+            f"preview_horizon must be in (0, 5] s, got {preview_horizon!r}",
+        )
+        require(
+            ENV_ID,
+            0 < delta_r_max_deg <= 30,
+            f"delta_r_max_deg must be in (0, 30], got {delta_r_max_deg!r}",
+        )
+        require(
+            ENV_ID,
+            0 <= brake_torque_max <= 1e5,
+            f"brake_torque_max must be in [0, 1e5] N m, got {brake_torque_max!r}",
+        )
+        require(
+            ENV_ID,
+            0 <= param_randomization < 0.5,
+            f"param_randomization must be in [0, 0.5), got {param_randomization!r}",
+        )
+        require(
+            ENV_ID,
+            rollover_lift_time >= 0,
+            f"rollover_lift_time must be >= 0 s, got {rollover_lift_time!r}",
+        )
+        require(
+            ENV_ID,
+            max_lateral_error > 0,
+            f"max_lateral_error must be > 0 m, got {max_lateral_error!r}",
+        )
         if isinstance(scenario, str) and scenario not in ("paper", "benign", "random"):
-            raise ValueError(f"{ENV_ID}: unknown scenario {scenario!r}; valid: ['benign', 'paper', 'random'] or a TruckScenario")
+            raise ValueError(
+                f"{ENV_ID}: unknown scenario {scenario!r}; valid: ['benign', 'paper', 'random'] or a TruckScenario"
+            )
         base_true = coerce_dataclass(ENV_ID, params, TruckParams, TruckParams(), "params")
-        base_nominal = coerce_dataclass(ENV_ID, nominal_params, TruckParams, base_true, "nominal_params")
+        base_nominal = coerce_dataclass(
+            ENV_ID, nominal_params, TruckParams, base_true, "nominal_params"
+        )
         self.cost = coerce_dataclass(ENV_ID, cost, TruckCostWeights, TruckCostWeights(), "cost")
 
         self.render_mode = render_mode
@@ -249,7 +301,14 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         self._d_grid = np.ascontiguousarray(self.scenario.disturbance(t, self._true_params))
 
     def _update_aux(self) -> None:
-        tm._deriv_batch(self._x, self._u, self._d_grid[self._k : self._k + 1], self._P, np.empty_like(self._x), self._aux)
+        tm._deriv_batch(
+            self._x,
+            self._u,
+            self._d_grid[self._k : self._k + 1],
+            self._P,
+            np.empty_like(self._x),
+            self._aux,
+        )
 
     def _obs(self) -> np.ndarray:
         x, a, k = self._x[0], self._aux[0], self._k
@@ -257,11 +316,22 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         pv = k + self.preview_stride * np.arange(1, self.preview_points + 1)
         vx = x[0]
         base = [
-            vx, x[1], x[5], (x[4] + math.pi) % (2 * math.pi) - math.pi, x[6], x[7], a[_AUX["a_y"]],
-            a[_AUX["ltr_dynamic"]], x[3] - yref_now, self._df_grid[k],
-            self.model.nominal.yaw_rate_limit(vx), *self._prev_action,
+            vx,
+            x[1],
+            x[5],
+            (x[4] + math.pi) % (2 * math.pi) - math.pi,
+            x[6],
+            x[7],
+            a[_AUX["a_y"]],
+            a[_AUX["ltr_dynamic"]],
+            x[3] - yref_now,
+            self._df_grid[k],
+            self.model.nominal.yaw_rate_limit(vx),
+            *self._prev_action,
         ]
-        obs = np.concatenate([base, self._yref_grid[pv] - x[3], self._df_grid[pv]]).astype(np.float32)
+        obs = np.concatenate([base, self._yref_grid[pv] - x[3], self._df_grid[pv]]).astype(
+            np.float32
+        )
         clipped = np.clip(obs, self._obs_low, self._obs_high)
         self._obs_clipped = int(np.count_nonzero(clipped != obs))
         return clipped
@@ -306,7 +376,11 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if options:
-            reject_unknown_kwargs(f"{ENV_ID} reset options", {k: v for k, v in options.items() if k != "scenario"}, ["scenario"])
+            reject_unknown_kwargs(
+                f"{ENV_ID} reset options",
+                {k: v for k, v in options.items() if k != "scenario"},
+                ["scenario"],
+            )
         spec = options.get("scenario", self.scenario_spec) if options else self.scenario_spec
         self.scenario = make_scenario(spec, self.np_random)
         self._true_params = self._sample_params()
@@ -314,7 +388,9 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         self._P = np.ascontiguousarray(self._true_params.to_array()[None, :])
         self._precompute_signals()
         self._k = 0
-        self._x = np.ascontiguousarray(tm.initial_state(self.scenario.v0, self._true_params)[None, :])
+        self._x = np.ascontiguousarray(
+            tm.initial_state(self.scenario.v0, self._true_params)[None, :]
+        )
         self._u = np.zeros((1, 3))
         self._prev_action = np.zeros(3)
         self._lift_time = 0.0
@@ -332,14 +408,26 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         a, n_clipped = check_action(ENV_ID, action, (3,))
         self._clipped_total += n_clipped
         brake = np.maximum(a[1:], 0.0)
-        u_new = np.array([[a[0] * self.delta_r_max, brake[0] * self.brake_torque_max, brake[1] * self.brake_torque_max]])
+        u_new = np.array(
+            [
+                [
+                    a[0] * self.delta_r_max,
+                    brake[0] * self.brake_torque_max,
+                    brake[1] * self.brake_torque_max,
+                ]
+            ]
+        )
         du = u_new[0] - self._u[0]
         self._u = u_new
-        tm._rk4_batch(self._x, self._u, self._d_grid[self._k : self._k + 1], self._P, self._h, self._nsub)
+        tm._rk4_batch(
+            self._x, self._u, self._d_grid[self._k : self._k + 1], self._P, self._h, self._nsub
+        )
         self._k += 1
         self._prev_action = np.array([a[0], brake[0], brake[1]])
         if not np.all(np.isfinite(self._x)):
-            raise FloatingPointError(f"{ENV_ID}: plant state became non-finite at t = {self.time:.3f} s: {self._x[0]}")
+            raise FloatingPointError(
+                f"{ENV_ID}: plant state became non-finite at t = {self.time:.3f} s: {self._x[0]}"
+            )
         self._update_aux()
         obs = self._obs()
 
@@ -347,13 +435,16 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         ltr = float(aux[_AUX["ltr_dynamic"]])
         lat_err = float(self._x[0, 3] - self._yref_grid[self._k])
         r_w = self._true_params.r_w
-        cost = self.cost.stage_cost(lat_err, ltr, du[0], du[1] / r_w, du[2] / r_w,
-                                    self._u[0, 1] / r_w, self._u[0, 2] / r_w)
+        cost = self.cost.stage_cost(
+            lat_err, ltr, du[0], du[1] / r_w, du[2] / r_w, self._u[0, 1] / r_w, self._u[0, 2] / r_w
+        )
         self._last_cost = cost
         fz = aux[0:4]
         side_lifted = (fz[0] <= 0 and fz[2] <= 0) or (fz[1] <= 0 and fz[3] <= 0)
         self._lift_time = self._lift_time + self.dt if side_lifted else 0.0
-        reward = -min(cost / self.cost.cost_scale, self.cost.cost_cap) - self.cost.lift_penalty * float(side_lifted)
+        reward = -min(
+            cost / self.cost.cost_scale, self.cost.cost_cap
+        ) - self.cost.lift_penalty * float(side_lifted)
 
         rollover = side_lifted and self._lift_time >= self.rollover_lift_time - 1e-9
         departure = abs(lat_err) > self.max_lateral_error
@@ -389,7 +480,18 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
 
 
 _VALID_KWARGS = (
-    "render_mode", "scenario", "dt", "params", "nominal_params", "param_randomization", "cost",
-    "preview_horizon", "preview_points", "delta_r_max_deg", "brake_torque_max",
-    "rollover_lift_time", "max_lateral_error", "max_substep",
+    "render_mode",
+    "scenario",
+    "dt",
+    "params",
+    "nominal_params",
+    "param_randomization",
+    "cost",
+    "preview_horizon",
+    "preview_points",
+    "delta_r_max_deg",
+    "brake_torque_max",
+    "rollover_lift_time",
+    "max_lateral_error",
+    "max_substep",
 )

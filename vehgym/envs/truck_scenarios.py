@@ -58,7 +58,16 @@ class TruckScenario:
             raise ValueError(f"road adhesion mu must be in (0, 1.5], got {self.mu}")
         if self.duration <= 0:
             raise ValueError(f"duration must be > 0 s, got {self.duration}")
-        if min(self.lane_change_ramp, self.steer_ramp, self.lane_change_time, self.wind_onset, self.steer_onset) < 0:
+        if (
+            min(
+                self.lane_change_ramp,
+                self.steer_ramp,
+                self.lane_change_time,
+                self.wind_onset,
+                self.steer_onset,
+            )
+            < 0
+        ):
             raise ValueError("times and ramps must be >= 0")
         if abs(self.steer_deg) > 30:
             raise ValueError(f"|steer_deg| must be <= 30 deg, got {self.steer_deg}")
@@ -90,11 +99,13 @@ class TruckScenario:
         t = np.asarray(t, dtype=float)
         vw = self.wind_speed_at(t)
         Fw, Mw = wind_force_moment(vw, params)
-        return np.stack(np.broadcast_arrays(self.delta_f(t), Fw, Mw, np.full_like(t, self.v0)), axis=-1)
+        return np.stack(
+            np.broadcast_arrays(self.delta_f(t), Fw, Mw, np.full_like(t, self.v0)), axis=-1
+        )
 
     # ---------------------------------------------------------------- randomized family
     @classmethod
-    def sample(cls, rng: np.random.Generator) -> "TruckScenario":
+    def sample(cls, rng: np.random.Generator) -> TruckScenario:
         """Draw a training scenario from ``rng`` (the env's ``np_random``).
 
         Ranges (uniform unless stated): v0 in [12, 18] m/s; μ in [0.8, 1.0]; lane offset
@@ -120,8 +131,14 @@ class TruckScenario:
 SCENARIOS = {
     "paper": TruckScenario(),
     # A mild manoeuvre the uncontrolled truck survives (integration and symmetry checks).
-    "benign": TruckScenario(name="benign", lane_offset=3.5, lane_change_ramp=3.0, wind_speed=5.0,
-                            steer_deg=2.0, steer_ramp=0.5),
+    "benign": TruckScenario(
+        name="benign",
+        lane_offset=3.5,
+        lane_change_ramp=3.0,
+        wind_speed=5.0,
+        steer_deg=2.0,
+        steer_ramp=0.5,
+    ),
     "random": None,
 }
 
@@ -131,6 +148,8 @@ def make_scenario(name: str | TruckScenario, rng: np.random.Generator) -> TruckS
     if isinstance(name, TruckScenario):
         return name
     if name not in SCENARIOS:
-        raise ValueError(f"unknown TruckRollover scenario {name!r}; valid: {sorted(SCENARIOS)} or a TruckScenario")
+        raise ValueError(
+            f"unknown TruckRollover scenario {name!r}; valid: {sorted(SCENARIOS)} or a TruckScenario"
+        )
     sc = SCENARIOS[name]
     return TruckScenario.sample(rng) if sc is None else sc

@@ -149,20 +149,32 @@ from gymnasium import spaces
 
 from ..models import wheel_slip as wsm
 from ..models.burckhardt import BurckhardtParams
-from ..models.wheel_slip import BrakeActuatorParams, HalfCarParams, QuarterCarParams
 from ..models.jacobian import central_jacobians
+from ..models.wheel_slip import BrakeActuatorParams, HalfCarParams, QuarterCarParams
 from ._rendering import RenderMixin
 from ._validation import check_action, coerce_dataclass, reject_unknown_kwargs, require
 from .wheel_slip_scenarios import WheelSlipScenario, make_scenario, surface_key, surface_params
 
-__all__ = ["WheelSlipEnv", "WheelSlipModel", "OBS_NAMES", "OBS_INDEX", "HALF_CAR_OBS_NAMES", "ENV_ID",
-           "LOCK_SLIP", "obs_layout"]
+__all__ = [
+    "WheelSlipEnv",
+    "WheelSlipModel",
+    "OBS_NAMES",
+    "OBS_INDEX",
+    "HALF_CAR_OBS_NAMES",
+    "ENV_ID",
+    "LOCK_SLIP",
+    "obs_layout",
+]
 
 ENV_ID = "WheelSlip-v0"
 #: (name, low, high) per wheel-independent / per-wheel observation (per wheel: suffixed).
 _OBS_COMMON = (("speed", 0.0, 60.0),)
-_OBS_WHEEL = (("wheel_speed", 0.0, 240.0), ("slip", -1.0, 1.0), ("brake_torque", 0.0, 1.0),
-              ("prev_torque_cmd", -1.0, 1.0))
+_OBS_WHEEL = (
+    ("wheel_speed", 0.0, 240.0),
+    ("slip", -1.0, 1.0),
+    ("brake_torque", 0.0, 1.0),
+    ("prev_torque_cmd", -1.0, 1.0),
+)
 _OBS_TAIL = (("target_slip", 0.0, 1.0), ("driver_torque", 0.0, 1.0), ("accel", -30.0, 10.0))
 #: Wheel-name suffixes of the per-wheel observations, per model.
 WHEEL_SUFFIXES = {"quarter-car": ("",), "half-car": ("_front", "_rear")}
@@ -174,8 +186,11 @@ def obs_layout(model: str = "quarter-car"):
     for name, lo, hi in _OBS_WHEEL:
         rows += [(name + sfx, lo, hi) for sfx in WHEEL_SUFFIXES[model]]
     rows += list(_OBS_TAIL)
-    return (tuple(r[0] for r in rows), np.array([r[1] for r in rows], np.float32),
-            np.array([r[2] for r in rows], np.float32))
+    return (
+        tuple(r[0] for r in rows),
+        np.array([r[1] for r in rows], np.float32),
+        np.array([r[2] for r in rows], np.float32),
+    )
 
 
 OBS_NAMES, _OBS_LOW, _OBS_HIGH = obs_layout("quarter-car")
@@ -196,8 +211,15 @@ class WheelSlipModel:
 
     disturbance_names = ("c1", "c2", "c3")
 
-    def __init__(self, nominal, true, nominal_surface: BurckhardtParams, dt: float, n_substeps: int,
-                 kind: str = "quarter-car") -> None:
+    def __init__(
+        self,
+        nominal,
+        true,
+        nominal_surface: BurckhardtParams,
+        dt: float,
+        n_substeps: int,
+        kind: str = "quarter-car",
+    ) -> None:
         self.kind = kind
         self.nominal = nominal
         self.true = nominal if true is None else true
@@ -207,7 +229,14 @@ class WheelSlipModel:
         if kind == "half-car":
             self.state_names = wsm.HC_STATE_NAMES
             self.input_names = ("T_cmd_front", "T_cmd_rear")
-            self.disturbance_names = ("c1_front", "c2_front", "c3_front", "c1_rear", "c2_rear", "c3_rear")
+            self.disturbance_names = (
+                "c1_front",
+                "c2_front",
+                "c3_front",
+                "c1_rear",
+                "c2_rear",
+                "c3_rear",
+            )
         else:
             self.state_names = wsm.QC_STATE_NAMES
             self.input_names = ("T_cmd",)
@@ -260,7 +289,11 @@ class WheelSlipModel:
 
 
 def _is_real(v) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
+    return (
+        isinstance(v, (int, float, np.integer, np.floating))
+        and not isinstance(v, bool)
+        and math.isfinite(v)
+    )
 
 
 class WheelSlipEnv(RenderMixin, gym.Env):
@@ -290,25 +323,50 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         **unknown: Any,
     ) -> None:
         reject_unknown_kwargs(ENV_ID, unknown, _VALID_KWARGS)
-        require(ENV_ID, render_mode is None or render_mode in self.metadata["render_modes"],
-                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        require(
+            ENV_ID,
+            render_mode is None or render_mode in self.metadata["render_modes"],
+            f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}",
+        )
         if isinstance(model, str):
             model = model.replace("_", "-")
         require(ENV_ID, model in _MODELS, f"unknown model {model!r}; valid: {list(_MODELS)}")
-        require(ENV_ID, _is_real(dt) and 1e-3 <= dt <= 0.1, f"dt must be in [0.001, 0.1] s, got {dt!r}")
-        require(ENV_ID, isinstance(n_substeps, (int, np.integer)) and not isinstance(n_substeps, bool)
-                and 1 <= n_substeps <= 1000, f"n_substeps must be an int in [1, 1000], got {n_substeps!r}")
-        require(ENV_ID, _is_real(u_stop) and 0.5 <= u_stop <= 10.0, f"u_stop must be in [0.5, 10] m/s, got {u_stop!r}")
+        require(
+            ENV_ID, _is_real(dt) and 1e-3 <= dt <= 0.1, f"dt must be in [0.001, 0.1] s, got {dt!r}"
+        )
+        require(
+            ENV_ID,
+            isinstance(n_substeps, (int, np.integer))
+            and not isinstance(n_substeps, bool)
+            and 1 <= n_substeps <= 1000,
+            f"n_substeps must be an int in [1, 1000], got {n_substeps!r}",
+        )
+        require(
+            ENV_ID,
+            _is_real(u_stop) and 0.5 <= u_stop <= 10.0,
+            f"u_stop must be in [0.5, 10] m/s, got {u_stop!r}",
+        )
         for name, v in (("slip_weight", slip_weight), ("distance_weight", distance_weight)):
-            require(ENV_ID, _is_real(v) and v >= 0, f"{name} must be a finite number >= 0, got {v!r}")
-        require(ENV_ID, _is_real(slip_scale) and slip_scale > 0, f"slip_scale must be > 0, got {slip_scale!r}")
+            require(
+                ENV_ID, _is_real(v) and v >= 0, f"{name} must be a finite number >= 0, got {v!r}"
+            )
+        require(
+            ENV_ID,
+            _is_real(slip_scale) and slip_scale > 0,
+            f"slip_scale must be > 0, got {slip_scale!r}",
+        )
         if isinstance(scenario, str):
             from .wheel_slip_scenarios import SCENARIOS
 
-            require(ENV_ID, scenario in SCENARIOS,
-                    f"unknown scenario {scenario!r}; valid: {sorted(SCENARIOS)} or a WheelSlipScenario")
+            require(
+                ENV_ID,
+                scenario in SCENARIOS,
+                f"unknown scenario {scenario!r}; valid: {sorted(SCENARIOS)} or a WheelSlipScenario",
+            )
         elif not isinstance(scenario, WheelSlipScenario):
-            raise ValueError(f"{ENV_ID}: scenario must be a name or a WheelSlipScenario, got {type(scenario).__name__}")
+            raise ValueError(
+                f"{ENV_ID}: scenario must be a name or a WheelSlipScenario, got {type(scenario).__name__}"
+            )
         try:
             if surface is not None:
                 surface = surface_key(surface)
@@ -316,26 +374,39 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         except ValueError as e:
             raise ValueError(f"{ENV_ID}: {e}") from None
         if v0 is not None:
-            require(ENV_ID, _is_real(v0) and 2.0 < v0 <= 50.0, f"v0 must be in (2, 50] m/s, got {v0!r}")
+            require(
+                ENV_ID, _is_real(v0) and 2.0 < v0 <= 50.0, f"v0 must be in (2, 50] m/s, got {v0!r}"
+            )
             require(ENV_ID, v0 > u_stop, f"v0 ({v0}) must exceed u_stop ({u_stop})")
         if target_slip is not None:
-            require(ENV_ID, _is_real(target_slip) and 0.0 < target_slip < 1.0,
-                    f"target_slip must be in (0, 1), got {target_slip!r}")
+            require(
+                ENV_ID,
+                _is_real(target_slip) and 0.0 < target_slip < 1.0,
+                f"target_slip must be in (0, 1), got {target_slip!r}",
+            )
         if isinstance(actuator, str):
             acts = {"lagged": wsm.DEFAULT_ACTUATOR, "ideal": wsm.IDEAL_ACTUATOR}
-            require(ENV_ID, actuator in acts, f"unknown actuator {actuator!r}; valid: {sorted(acts)} or a BrakeActuatorParams")
+            require(
+                ENV_ID,
+                actuator in acts,
+                f"unknown actuator {actuator!r}; valid: {sorted(acts)} or a BrakeActuatorParams",
+            )
             act = acts[actuator]
         elif isinstance(actuator, BrakeActuatorParams):
             act = actuator
         else:
-            raise ValueError(f"{ENV_ID}: actuator must be 'lagged', 'ideal' or a BrakeActuatorParams, got {actuator!r}")
+            raise ValueError(
+                f"{ENV_ID}: actuator must be 'lagged', 'ideal' or a BrakeActuatorParams, got {actuator!r}"
+            )
         half = model == "half-car"
         pcls = HalfCarParams if half else QuarterCarParams
         true_p = coerce_dataclass(ENV_ID, params, pcls, pcls(actuator=act), "params")
         if params is None or isinstance(params, dict) and "actuator" not in params:
             true_p = true_p.replace(actuator=act)
         nominal_p = coerce_dataclass(ENV_ID, nominal_params, pcls, true_p, "nominal_params")
-        if half:  # load transfer must keep both wheels on the ground on every surface (fail at make)
+        if (
+            half
+        ):  # load transfer must keep both wheels on the ground on every surface (fail at make)
             from ..models.burckhardt import SURFACES
 
             for hp, what in ((true_p, "params"), (nominal_p, "nominal_params")):
@@ -357,7 +428,9 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         self.slip_weight = float(slip_weight)
         self.slip_scale = float(slip_scale)
         self.distance_weight = float(distance_weight)
-        self.model = WheelSlipModel(nominal_p, true_p, nominal_surface_p, self.dt, self.n_substeps, model)
+        self.model = WheelSlipModel(
+            nominal_p, true_p, nominal_surface_p, self.dt, self.n_substeps, model
+        )
         self.torque_max = float(true_p.actuator.torque_max)
         names, low, high = obs_layout(model)
         self.obs_names = names
@@ -390,12 +463,21 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         """Commanded brake torque(s), N m, of a normalized action (clipped to [-1, 1]).
 
         Quarter car: a float; half car: an array (front, rear)."""
-        T = (np.clip(np.asarray(a, dtype=float).ravel()[: self.n_wheels], -1.0, 1.0) + 1.0) * 0.5 * self.torque_max
+        T = (
+            (np.clip(np.asarray(a, dtype=float).ravel()[: self.n_wheels], -1.0, 1.0) + 1.0)
+            * 0.5
+            * self.torque_max
+        )
         return float(T[0]) if self.n_wheels == 1 else T
 
     def torque_to_action(self, torque) -> np.ndarray:
         """Normalized action (float32, shape (n_wheels,)) commanding ``torque`` N m (clipped)."""
-        a = 2.0 * np.broadcast_to(np.asarray(torque, dtype=float), (self.n_wheels,)) / self.torque_max - 1.0
+        a = (
+            2.0
+            * np.broadcast_to(np.asarray(torque, dtype=float), (self.n_wheels,))
+            / self.torque_max
+            - 1.0
+        )
         return np.clip(a, -1.0, 1.0).astype(np.float32)
 
     def preview(self, steps: int) -> dict[str, np.ndarray]:
@@ -436,8 +518,16 @@ class WheelSlipEnv(RenderMixin, gym.Env):
 
     def _obs(self) -> np.ndarray:
         Tm = self.torque_max
-        vals = [self._x[0], *self._wheel_speeds(), *self._lam, *(T / Tm for T in self._torques()),
-                *self._prev_a, self.scenario.target_slip, self._drv / Tm, self._accel]
+        vals = [
+            self._x[0],
+            *self._wheel_speeds(),
+            *self._lam,
+            *(T / Tm for T in self._torques()),
+            *self._prev_a,
+            self.scenario.target_slip,
+            self._drv / Tm,
+            self._accel,
+        ]
         obs = np.array(vals, dtype=np.float32)
         clipped = np.minimum(np.maximum(obs, self._obs_low), self._obs_high)
         self._obs_clipped = int(np.count_nonzero(clipped != obs))
@@ -491,15 +581,20 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         super().reset(seed=seed)
         spec = self.scenario_spec
         if options:
-            reject_unknown_kwargs(f"{ENV_ID} reset options", {k: v for k, v in options.items() if k != "scenario"},
-                                  ["scenario"])
+            reject_unknown_kwargs(
+                f"{ENV_ID} reset options",
+                {k: v for k, v in options.items() if k != "scenario"},
+                ["scenario"],
+            )
             spec = options.get("scenario", spec)
         try:
             self.scenario = make_scenario(spec, self.np_random, **self._overrides)
         except ValueError as e:
             raise ValueError(f"{ENV_ID}: {e}") from None
         if self.scenario.v0 <= self.u_stop:
-            raise ValueError(f"{ENV_ID}: scenario v0 ({self.scenario.v0}) must exceed u_stop ({self.u_stop})")
+            raise ValueError(
+                f"{ENV_ID}: scenario v0 ({self.scenario.v0}) must exceed u_stop ({self.u_stop})"
+            )
         sc = self.scenario
         segs = sc.segments
         self._seg_params = [p for _, p in segs]
@@ -552,7 +647,9 @@ class WheelSlipEnv(RenderMixin, gym.Env):
             self._cmd = (float(cmd[0]), float(cmd[1]))
             x = wsm.half_car_step_kernel(x_old, cmd, self.dt, self.n_substeps, p)
         if not np.all(np.isfinite(x)):
-            raise FloatingPointError(f"{ENV_ID}: plant state became non-finite at t = {self.time:.3f} s: {x}")
+            raise FloatingPointError(
+                f"{ENV_ID}: plant state became non-finite at t = {self.time:.3f} s: {x}"
+            )
         self._x = x
         self._k += 1
         self._accel = (x[0] - x_old[0]) / self.dt
@@ -592,17 +689,40 @@ class WheelSlipEnv(RenderMixin, gym.Env):
     def _draw(self, renderer) -> np.ndarray:
         j = int(np.argmax(self._lam))  # draw the wheel closest to locking
         return renderer.render_frame(
-            t=self.time, speed=float(self._x[0]), wheel_speed_linear=float(self._wheel_speeds()[j] * self._R_e),
-            slip=float(self._lam[j]), target_slip=float(self.scenario.target_slip),
-            torque=float(self._torques()[j]), torque_cmd=float(self._cmd[j]), driver_torque=float(self._drv),
-            torque_max=self.torque_max, v0=float(self.scenario.v0), distance=float(self._x[-1]),
-            surfaces=self.scenario.surfaces, switch_distances=self.scenario.switch_distances,
-            surface_index=self._seg, ideal_distance=self._ideal, locked_distance=self._locked,
+            t=self.time,
+            speed=float(self._x[0]),
+            wheel_speed_linear=float(self._wheel_speeds()[j] * self._R_e),
+            slip=float(self._lam[j]),
+            target_slip=float(self.scenario.target_slip),
+            torque=float(self._torques()[j]),
+            torque_cmd=float(self._cmd[j]),
+            driver_torque=float(self._drv),
+            torque_max=self.torque_max,
+            v0=float(self.scenario.v0),
+            distance=float(self._x[-1]),
+            surfaces=self.scenario.surfaces,
+            switch_distances=self.scenario.switch_distances,
+            surface_index=self._seg,
+            ideal_distance=self._ideal,
+            locked_distance=self._locked,
         )
 
 
 _VALID_KWARGS = (
-    "render_mode", "scenario", "surface", "v0", "target_slip", "model", "actuator", "params",
-    "nominal_params", "nominal_surface", "dt", "n_substeps", "u_stop", "slip_weight", "slip_scale",
+    "render_mode",
+    "scenario",
+    "surface",
+    "v0",
+    "target_slip",
+    "model",
+    "actuator",
+    "params",
+    "nominal_params",
+    "nominal_surface",
+    "dt",
+    "n_substeps",
+    "u_stop",
+    "slip_weight",
+    "slip_scale",
     "distance_weight",
 )

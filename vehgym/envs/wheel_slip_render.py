@@ -111,9 +111,26 @@ class WheelSlipRenderer:
         self._text(label, (rect.centerx, rect.bottom + 3), _DIM, self._small, "midtop")
         self._text(value_text, (rect.centerx, rect.top - 3), _TEXT, self._small, "midbottom")
 
-    def render_frame(self, *, t, speed, wheel_speed_linear, slip, target_slip, torque, torque_cmd,
-                     driver_torque, torque_max, v0, distance, surfaces, switch_distances,
-                     surface_index, ideal_distance, locked_distance) -> np.ndarray:
+    def render_frame(
+        self,
+        *,
+        t,
+        speed,
+        wheel_speed_linear,
+        slip,
+        target_slip,
+        torque,
+        torque_cmd,
+        driver_torque,
+        torque_max,
+        v0,
+        distance,
+        surfaces,
+        switch_distances,
+        surface_index,
+        ideal_distance,
+        locked_distance,
+    ) -> np.ndarray:
         """Draw one frame; returns an ``(height, width, 3)`` ``uint8`` RGB array."""
         pg = self._pg
         surf = self._surface
@@ -132,8 +149,13 @@ class WheelSlipRenderer:
         # header
         names = list(surfaces) or ["dry-asphalt"]
         si = min(max(int(surface_index), 0), len(names) - 1)
-        self._text(f"t = {t:5.2f} s   u = {speed:5.2f} m/s   s = {s:6.2f} m   road: {names[si]}", (10 * k, 8 * k))
-        self._text(f"ideal {ideal:6.2f} m   locked {locked:6.2f} m", (10 * k, 30 * k), _DIM, self._small)
+        self._text(
+            f"t = {t:5.2f} s   u = {speed:5.2f} m/s   s = {s:6.2f} m   road: {names[si]}",
+            (10 * k, 8 * k),
+        )
+        self._text(
+            f"ideal {ideal:6.2f} m   locked {locked:6.2f} m", (10 * k, 30 * k), _DIM, self._small
+        )
 
         # road strip: 0 .. max(locked, s) * 1.1 m
         top, sh = int(52 * k), int(46 * k)
@@ -164,20 +186,41 @@ class WheelSlipRenderer:
         gx = int(24 * k)
         umax = v0 * 1.05
         self._vbar(pg.Rect(gx, gtop, bw, gh), speed / umax, _SPEED, "u", f"{speed:4.1f}")
-        self._vbar(pg.Rect(gx + int(40 * k), gtop, bw, gh), wl / umax, _WHEEL, "R_e w", f"{wl:4.1f}")
+        self._vbar(
+            pg.Rect(gx + int(40 * k), gtop, bw, gh), wl / umax, _WHEEL, "R_e w", f"{wl:4.1f}"
+        )
         slip_col = _SLIP_BAD if slip >= 0.95 else _SLIP_OK
-        self._vbar(pg.Rect(gx + int(100 * k), gtop, bw, gh), slip, slip_col, "slip", f"{slip:4.2f}",
-                   markers=((target, _TARGET),))
-        self._vbar(pg.Rect(gx + int(160 * k), gtop, bw, gh), T / Tm, _TORQUE, "T_b", f"{T:4.0f}",
-                   markers=((Tc / Tm, _CMD), (Td / Tm, _DRIVER)))
+        self._vbar(
+            pg.Rect(gx + int(100 * k), gtop, bw, gh),
+            slip,
+            slip_col,
+            "slip",
+            f"{slip:4.2f}",
+            markers=((target, _TARGET),),
+        )
+        self._vbar(
+            pg.Rect(gx + int(160 * k), gtop, bw, gh),
+            T / Tm,
+            _TORQUE,
+            "T_b",
+            f"{T:4.0f}",
+            markers=((Tc / Tm, _CMD), (Td / Tm, _DRIVER)),
+        )
 
         # history
         hx = gx + int(215 * k)
         hr = pg.Rect(hx, gtop, W - hx - int(12 * k), gh)
         pg.draw.rect(surf, _PANEL, hr)
-        self._text("slip / target / T_b/T_max (3 s)", (hr.left + 4, hr.top - 3), _DIM, self._small, "bottomleft")
+        self._text(
+            "slip / target / T_b/T_max (3 s)",
+            (hr.left + 4, hr.top - 3),
+            _DIM,
+            self._small,
+            "bottomleft",
+        )
         pts = [h for h in self._hist if h[0] >= t - _HIST_S]
         if len(pts) >= 2:
+
             def to_px(tt, v):
                 px = hr.right - (t - tt) / _HIST_S * hr.width
                 py = hr.bottom - min(max(v, 0.0), 1.0) * hr.height
@@ -196,4 +239,3 @@ class WheelSlipRenderer:
     def close(self) -> None:
         """Close the window if one was opened (idempotent; render_frame keeps working)."""
         self._human.close()
-

@@ -65,7 +65,9 @@ def surface_params(name: str) -> bk.BurckhardtParams:
     return bk.SURFACES[surface_key(name).replace("-", "_")]
 
 
-def stopping_distance_bound(v0: float, u_stop: float, segments, g: float, which: str = "ideal") -> float:
+def stopping_distance_bound(
+    v0: float, u_stop: float, segments, g: float, which: str = "ideal"
+) -> float:
     """Distance (m) to brake from ``v0`` to ``u_stop`` at constant friction per road segment.
 
     ``segments``: ((start_distance_m, BurckhardtParams), ...) ascending, first start 0;
@@ -122,13 +124,23 @@ class WheelSlipScenario:
         if not 2.0 < self.v0 <= 50.0:
             raise ValueError(f"WheelSlipScenario.v0 must be in (2, 50] m/s, got {self.v0!r}")
         if not 0.0 < self.target_slip < 1.0:
-            raise ValueError(f"WheelSlipScenario.target_slip must be in (0, 1), got {self.target_slip!r}")
-        if not (isinstance(self.driver_torque, (int, float)) and self.driver_torque >= 0.0
-                and not math.isnan(self.driver_torque)):
-            raise ValueError(f"WheelSlipScenario.driver_torque must be >= 0 N m or inf, got {self.driver_torque!r}")
+            raise ValueError(
+                f"WheelSlipScenario.target_slip must be in (0, 1), got {self.target_slip!r}"
+            )
+        if not (
+            isinstance(self.driver_torque, (int, float))
+            and self.driver_torque >= 0.0
+            and not math.isnan(self.driver_torque)
+        ):
+            raise ValueError(
+                f"WheelSlipScenario.driver_torque must be >= 0 N m or inf, got {self.driver_torque!r}"
+            )
         if self.driver_ramp_time < 0 or self.driver_onset < 0:
             raise ValueError("WheelSlipScenario: driver_ramp_time and driver_onset must be >= 0 s")
-        surfaces = tuple(surface_key(s) for s in (self.surfaces if not isinstance(self.surfaces, str) else (self.surfaces,)))
+        surfaces = tuple(
+            surface_key(s)
+            for s in (self.surfaces if not isinstance(self.surfaces, str) else (self.surfaces,))
+        )
         if not surfaces:
             raise ValueError("WheelSlipScenario.surfaces must name at least one surface")
         object.__setattr__(self, "surfaces", surfaces)
@@ -138,7 +150,9 @@ class WheelSlipScenario:
                 f"WheelSlipScenario: {len(surfaces)} surfaces need {len(surfaces) - 1} switch distances, got {len(d)}"
             )
         if any(not math.isfinite(x) or x <= 0 for x in d) or any(b <= a for a, b in zip(d, d[1:])):
-            raise ValueError(f"WheelSlipScenario.switch_distances must be finite, > 0 and ascending, got {d}")
+            raise ValueError(
+                f"WheelSlipScenario.switch_distances must be finite, > 0 and ascending, got {d}"
+            )
         object.__setattr__(self, "switch_distances", d)
 
     # ---------------------------------------------------------------- road and driver
@@ -174,12 +188,12 @@ class WheelSlipScenario:
         """Distance (m) from v0 to u_stop with a locked wheel (μ(1)) on every segment."""
         return stopping_distance_bound(self.v0, u_stop, self.segments, g, "locked")
 
-    def replace(self, **changes) -> "WheelSlipScenario":
+    def replace(self, **changes) -> WheelSlipScenario:
         return dataclasses.replace(self, **changes)
 
     # ---------------------------------------------------------------- randomized family
     @classmethod
-    def sample(cls, rng: np.random.Generator) -> "WheelSlipScenario":
+    def sample(cls, rng: np.random.Generator) -> WheelSlipScenario:
         """Draw a training scenario from ``rng`` (the env's ``np_random``).
 
         Distributions: v0 ~ U[10, 30] m/s; first surface uniform over the four of Table 2.1;
@@ -200,8 +214,15 @@ class WheelSlipScenario:
             torque, ramp = math.inf, 0.0
         else:
             torque, ramp = float(rng.uniform(600.0, 3000.0)), float(rng.uniform(0.1, 1.0))
-        return cls(name="random", v0=v0, surfaces=surfaces, switch_distances=switch,
-                   target_slip=target, driver_torque=torque, driver_ramp_time=ramp)
+        return cls(
+            name="random",
+            v0=v0,
+            surfaces=surfaces,
+            switch_distances=switch,
+            target_slip=target,
+            driver_torque=torque,
+            driver_ramp_time=ramp,
+        )
 
 
 SCENARIOS: dict[str, WheelSlipScenario | None] = {
@@ -211,15 +232,22 @@ SCENARIOS: dict[str, WheelSlipScenario | None] = {
     # 1.0 s (it exceeds the ~616 N m dry-asphalt lock threshold of spec §2.4, so open loop locks).
     "paper": WheelSlipScenario(name="paper", v0=25.0, driver_torque=1500.0, driver_ramp_time=1.0),
     # Placeholder (spec §5: no mu-jump in the thesis): dry -> wet at 5 m -> snow at 10 m.
-    "mu-jump": WheelSlipScenario(name="mu-jump", surfaces=("dry-asphalt", "wet-asphalt", "snow"),
-                                 switch_distances=(5.0, 10.0)),
+    "mu-jump": WheelSlipScenario(
+        name="mu-jump",
+        surfaces=("dry-asphalt", "wet-asphalt", "snow"),
+        switch_distances=(5.0, 10.0),
+    ),
     "random": None,
 }
 
 
-def make_scenario(spec: str | WheelSlipScenario, rng: np.random.Generator,
-                  surface: str | None = None, v0: float | None = None,
-                  target_slip: float | None = None) -> WheelSlipScenario:
+def make_scenario(
+    spec: str | WheelSlipScenario,
+    rng: np.random.Generator,
+    surface: str | None = None,
+    v0: float | None = None,
+    target_slip: float | None = None,
+) -> WheelSlipScenario:
     """Scenario by name (``"random"`` draws from ``rng``) or as given, with optional overrides.
 
     ``surface`` replaces the road of a single-surface scenario; ``v0`` and ``target_slip``
@@ -229,7 +257,9 @@ def make_scenario(spec: str | WheelSlipScenario, rng: np.random.Generator,
         sc = spec
     else:
         if spec not in SCENARIOS:
-            raise ValueError(f"unknown WheelSlip scenario {spec!r}; valid: {sorted(SCENARIOS)} or a WheelSlipScenario")
+            raise ValueError(
+                f"unknown WheelSlip scenario {spec!r}; valid: {sorted(SCENARIOS)} or a WheelSlipScenario"
+            )
         base = SCENARIOS[spec]
         sc = WheelSlipScenario.sample(rng) if base is None else base
     changes = {}

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
 __all__ = ["central_jacobians"]
 
 
-def central_jacobians(f: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray], x, u, d,
-                      eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def central_jacobians(
+    f: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray], x, u, d, eps: float = 1e-6
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(∂f/∂x, ∂f/∂u, ∂f/∂d) of ``f(x, u, d)`` by central differences, step ``eps·max(1, |v|)``."""
     args = [np.asarray(v, dtype=float) for v in (x, u, d)]
     fx0 = np.asarray(f(*args), dtype=float)

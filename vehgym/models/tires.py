@@ -41,7 +41,9 @@ def magic_formula(x: float, B: float, C: float, D: float, E: float) -> float:
     return D * math.sin(C * math.atan(bx - E * (bx - math.atan(bx))))
 
 
-def magic_formula_np(x: np.ndarray, B: float, C: float, D: float | np.ndarray, E: float = 0.0) -> np.ndarray:
+def magic_formula_np(
+    x: np.ndarray, B: float, C: float, D: float | np.ndarray, E: float = 0.0
+) -> np.ndarray:
     """Vectorized :func:`magic_formula` over numpy arrays (broadcasting)."""
     bx = B * np.asarray(x, dtype=float)
     return D * np.sin(C * np.arctan(bx - E * (bx - np.arctan(bx))))

@@ -70,23 +70,46 @@ __all__ = [
 ]
 
 STATE_NAMES = (
-    "v_x", "v_y", "X", "Y", "psi", "yaw_rate", "phi", "roll_rate",
-    "omega_fl", "omega_fr", "omega_rl", "omega_rr",
+    "v_x",
+    "v_y",
+    "X",
+    "Y",
+    "psi",
+    "yaw_rate",
+    "phi",
+    "roll_rate",
+    "omega_fl",
+    "omega_fr",
+    "omega_rl",
+    "omega_rr",
 )
 INPUT_NAMES = ("delta_r", "T_b_rl", "T_b_rr")
 DISTURBANCE_NAMES = ("delta_f", "F_w", "M_w", "v_set")
 AUX_NAMES = (
-    "Fz_fl", "Fz_fr", "Fz_rl", "Fz_rr",
-    "Fx_fl", "Fx_fr", "Fx_rl", "Fx_rr",
-    "Fy_fl", "Fy_fr", "Fy_rl", "Fy_rr",
-    "kappa_fl", "kappa_fr", "kappa_rl", "kappa_rr",
-    "alpha_f", "alpha_r",
-    "ltr_load",      # unclipped load-transfer LTR driving the loads (|.| >= 1: a side lifted)
-    "ltr_force",     # Eq. 13 force ratio from the clipped loads, in [-1, 1]
-    "ltr_dynamic",   # Eq. 14 with the actual accelerations
-    "a_y",           # lateral acceleration v̇_y + v_x r, m/s^2
-    "roll_acc",      # φ̈, rad/s^2
-    "yaw_acc",       # ψ̈, rad/s^2
+    "Fz_fl",
+    "Fz_fr",
+    "Fz_rl",
+    "Fz_rr",
+    "Fx_fl",
+    "Fx_fr",
+    "Fx_rl",
+    "Fx_rr",
+    "Fy_fl",
+    "Fy_fr",
+    "Fy_rl",
+    "Fy_rr",
+    "kappa_fl",
+    "kappa_fr",
+    "kappa_rl",
+    "kappa_rr",
+    "alpha_f",
+    "alpha_r",
+    "ltr_load",  # unclipped load-transfer LTR driving the loads (|.| >= 1: a side lifted)
+    "ltr_force",  # Eq. 13 force ratio from the clipped loads, in [-1, 1]
+    "ltr_dynamic",  # Eq. 14 with the actual accelerations
+    "a_y",  # lateral acceleration v̇_y + v_x r, m/s^2
+    "roll_acc",  # φ̈, rad/s^2
+    "yaw_acc",  # ψ̈, rad/s^2
 )
 N_STATES = len(STATE_NAMES)
 N_AUX = len(AUX_NAMES)
@@ -100,7 +123,11 @@ P_K, P_B = _I["k_phi"], _I["b_phi"]
 P_CY, P_EY, P_CX, P_EX = _I["C_y"], _I["E_y"], _I["C_x"], _I["E_x"]
 P_MU, P_RW, P_JW, P_BW, P_EPS = _I["mu"], _I["r_w"], _I["J_w"], _I["b_w"], _I["brake_omega_eps"]
 P_KV, P_G, P_S, P_LTRMS, P_VMIN = (
-    _I["speed_hold_gain"], _I["g"], _I["roll_sign"], _I["ltr_mass_sprung"], _I["v_min"],
+    _I["speed_hold_gain"],
+    _I["g"],
+    _I["roll_sign"],
+    _I["ltr_mass_sprung"],
+    _I["v_min"],
 )
 P_BYF, P_BYR, P_BX = _I["B_yf"], _I["B_yr"], _I["B_x"]
 P_FZ0F, P_FZ0R, P_MU1, P_MUT = _I["Fz0_f"], _I["Fz0_r"], _I["mu1"], _I["m_u_total"]
@@ -118,7 +145,9 @@ def _tire_set(p, ltr, alpha_f, alpha_r, aux):
         fz = fz if fz > 0.0 else 0.0
         alpha = alpha_f if i < 2 else alpha_r
         By = p[P_BYF] if i < 2 else p[P_BYR]
-        fx, fy = combined_forces(aux[12 + i], alpha, fz, mu, p[P_BX], p[P_CX], p[P_EX], By, p[P_CY], p[P_EY])
+        fx, fy = combined_forces(
+            aux[12 + i], alpha, fz, mu, p[P_BX], p[P_CX], p[P_EX], By, p[P_CY], p[P_EY]
+        )
         aux[i] = fz
         aux[4 + i] = fx
         aux[8 + i] = fy
@@ -136,16 +165,16 @@ def _deriv(x, u, d, p, dx, aux):
     delta_f, Fw, Mw, vset = d[0], d[1], d[2], d[3]
 
     vxg = vx if vx > vmin else vmin
-    alpha_f = delta_f - math.atan((vy + lf * r) / vxg)   # Eq. 10
+    alpha_f = delta_f - math.atan((vy + lf * r) / vxg)  # Eq. 10
     alpha_r = delta_r - math.atan((vy - lr * r) / vxg)
     for i in range(4):
         vw = rw * x[8 + i]
         den = max(abs(vx), abs(vw), vmin)
-        aux[12 + i] = (vw - vx) / den                     # Eqs. 11-12, unified
+        aux[12 + i] = (vw - vx) / den  # Eqs. 11-12, unified
     Fz = aux[0:4]
     Fx = aux[4:8]
     Fy = aux[8:12]
-    mass_ltr = ms if p[P_LTRMS] > 0.5 else p[P_MUT]       # spec §8 A4
+    mass_ltr = ms if p[P_LTRMS] > 0.5 else p[P_MUT]  # spec §8 A4
     mgt = m * g * tw
     ltr_susp = 2.0 * (b * pr + k * phi) / mgt
     # First pass of the load-force loop: with D = mu F_z and a load-independent B, an axle's
@@ -153,9 +182,13 @@ def _deriv(x, u, d, p, dx, aux):
     # static loads are exact until a wheel lifts or braking engages the friction ellipse.
     if p[P_EY] == 0.0:
         mu = p[P_MU]
-        sfy1 = 2.0 * mu * (
-            p[P_FZ0F] * math.sin(p[P_CY] * math.atan(p[P_BYF] * alpha_f))
-            + p[P_FZ0R] * math.sin(p[P_CY] * math.atan(p[P_BYR] * alpha_r))
+        sfy1 = (
+            2.0
+            * mu
+            * (
+                p[P_FZ0F] * math.sin(p[P_CY] * math.atan(p[P_BYF] * alpha_f))
+                + p[P_FZ0R] * math.sin(p[P_CY] * math.atan(p[P_BYR] * alpha_r))
+            )
         )
     else:  # a curved tire (E != 0): evaluate the forces at the suspension-only load split
         _tire_set(p, ltr_susp, alpha_f, alpha_r, aux)
@@ -165,7 +198,9 @@ def _deriv(x, u, d, p, dx, aux):
 
     sfx = Fx[0] + Fx[1] + Fx[2] + Fx[3]
     sfy = Fy[0] + Fy[1] + Fy[2] + Fy[3]
-    m_tire = 0.5 * tw * (-Fx[0] + Fx[1] - Fx[2] + Fx[3]) + lf * (Fy[0] + Fy[1]) - lr * (Fy[2] + Fy[3])
+    m_tire = (
+        0.5 * tw * (-Fx[0] + Fx[1] - Fx[2] + Fx[3]) + lf * (Fy[0] + Fy[1]) - lr * (Fy[2] + Fy[3])
+    )
     m1u = p[P_MU1]
     s = p[P_S]
     msh = ms * h
@@ -177,10 +212,20 @@ def _deriv(x, u, d, p, dx, aux):
     b1 = sfy - m * vx * r - msh * phi * r * r - msh * phi * pr * pr + Fw
     b2 = m_tire - m1u * vx * r + Mw
     b3 = msh * g * phi - k * phi - b * pr - s * msh * vx * r
-    det = a11 * (a22 * a33 - a23 * a32) - a12 * (a21 * a33 - a23 * a31) + a13 * (a21 * a32 - a22 * a31)
-    vy_dot = (b1 * (a22 * a33 - a23 * a32) - a12 * (b2 * a33 - a23 * b3) + a13 * (b2 * a32 - a22 * b3)) / det
-    r_dot = (a11 * (b2 * a33 - a23 * b3) - b1 * (a21 * a33 - a23 * a31) + a13 * (a21 * b3 - b2 * a31)) / det
-    p_dot = (a11 * (a22 * b3 - b2 * a32) - a12 * (a21 * b3 - b2 * a31) + b1 * (a21 * a32 - a22 * a31)) / det
+    det = (
+        a11 * (a22 * a33 - a23 * a32)
+        - a12 * (a21 * a33 - a23 * a31)
+        + a13 * (a21 * a32 - a22 * a31)
+    )
+    vy_dot = (
+        b1 * (a22 * a33 - a23 * a32) - a12 * (b2 * a33 - a23 * b3) + a13 * (b2 * a32 - a22 * b3)
+    ) / det
+    r_dot = (
+        a11 * (b2 * a33 - a23 * b3) - b1 * (a21 * a33 - a23 * a31) + a13 * (a21 * b3 - b2 * a31)
+    ) / det
+    p_dot = (
+        a11 * (a22 * b3 - b2 * a32) - a12 * (a21 * b3 - b2 * a31) + b1 * (a21 * a32 - a22 * a31)
+    ) / det
     # Row 1.
     vx_dot = (sfx + m * vy * r - 2.0 * msh * pr * r + m1u * r * r - msh * phi * r_dot) / m
 

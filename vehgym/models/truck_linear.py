@@ -55,7 +55,9 @@ class LinearTruckModel:
         return xs
 
 
-def linear_truck_model(p: TruckParams, v_x: float, roll_mass: str = "sprung", ltr_feedthrough: bool = False) -> LinearTruckModel:
+def linear_truck_model(
+    p: TruckParams, v_x: float, roll_mass: str = "sprung", ltr_feedthrough: bool = False
+) -> LinearTruckModel:
     """Build the §3.2 model at speed ``v_x`` (m/s) for parameters ``p`` (controllers: nominal)."""
     if v_x <= 0:
         raise ValueError(f"v_x must be > 0, got {v_x}")
@@ -66,7 +68,7 @@ def linear_truck_model(p: TruckParams, v_x: float, roll_mass: str = "sprung", lt
     Cf, Cr, lf, lr = p.C_f, p.C_r, p.l_f, p.l_r
     k, b = p.k_phi, p.b_phi
     # ΣF_y and the yaw moment of the linear tires as rows over (v_y, ψ̇) and inputs (δ_r, δ_f).
-    fy_x = np.array([-(Cf + Cr) / v_x, (Cr * lr - Cf * lf) / v_x])     # per (v_y, ψ̇)
+    fy_x = np.array([-(Cf + Cr) / v_x, (Cr * lr - Cf * lf) / v_x])  # per (v_y, ψ̇)
     mz_x = np.array([(Cr * lr - Cf * lf) / v_x, -(Cf * lf**2 + Cr * lr**2) / v_x])
     # Mass matrix over (v̇_y, ψ̈, φ̈) and right-hand side over x = [v_y, Y, ψ̇, ψ, φ̇, φ].
     M = np.array([[m, 0.0, -mr * h], [0.0, p.I_zz, 0.0], [-mr * h, 0.0, p.I_xx + mr * h * h]])
@@ -75,9 +77,9 @@ def linear_truck_model(p: TruckParams, v_x: float, roll_mass: str = "sprung", lt
     K[1, 0], K[1, 2] = mz_x
     K[2, 2], K[2, 4], K[2, 5] = mr * h * v_x, -b, mr * g * h - k
     Bu = np.zeros((3, 3))
-    Bu[0, 0] = Cr                       # δ_r (fix A2: same sign as δ_f)
+    Bu[0, 0] = Cr  # δ_r (fix A2: same sign as δ_f)
     Bu[1, 0] = -Cr * lr
-    Bu[1, 1], Bu[1, 2] = p.t_w / 2, -p.t_w / 2   # ρ_rl, ρ_rr (A10)
+    Bu[1, 1], Bu[1, 2] = p.t_w / 2, -p.t_w / 2  # ρ_rl, ρ_rr (A10)
     Bdd = np.array([[Cf], [Cf * lf], [0.0]])
     Minv = np.linalg.inv(M)
     acc_x, acc_u, acc_d = Minv @ K, Minv @ Bu, Minv @ Bdd
@@ -88,7 +90,7 @@ def linear_truck_model(p: TruckParams, v_x: float, roll_mass: str = "sprung", lt
         A[row] = acc_x[acc]
         B[row] = acc_u[acc]
         Bd[row] = acc_d[acc]
-    A[1, 0], A[1, 3] = 1.0, v_x        # Ẏ = v_y + v_x ψ (A12)
+    A[1, 0], A[1, 3] = 1.0, v_x  # Ẏ = v_y + v_x ψ (A12)
     A[3, 2] = 1.0
     A[5, 4] = 1.0
     # LTR (Eq. 14 with m(a_y − h φ̈) = ΣF_y, spec §3.2): state part; feedthrough optional (A13).

@@ -50,8 +50,12 @@ class TruckParams:
         "secondary MATLAB copy of the Gáspár et al. (2004) single-unit truck; spec §5.3 did not recall it]",
     )
     # --- suspension (spec §5.3; k_phi = 2 k_s, b_phi = 2 b_s per spec §2.1 [INFER]) ---
-    k_phi: float = _p(1064e3, "total suspension roll stiffness, N m/rad [spec §5.3: 380 + 684 kN m/rad]")
-    b_phi: float = _p(200e3, "total suspension roll damping, N m s/rad [spec §5.3: 100 + 100 kN m s/rad]")
+    k_phi: float = _p(
+        1064e3, "total suspension roll stiffness, N m/rad [spec §5.3: 380 + 684 kN m/rad]"
+    )
+    b_phi: float = _p(
+        200e3, "total suspension roll damping, N m s/rad [spec §5.3: 100 + 100 kN m s/rad]"
+    )
     # --- tires (spec §2.5 fallback; axle stiffnesses spec §5.3) ---
     C_f: float = _p(582e3, "front axle cornering stiffness, N/rad [spec §5.3]")
     C_r: float = _p(783e3, "rear axle cornering stiffness, N/rad [spec §5.3]")
@@ -65,7 +69,9 @@ class TruckParams:
         "public PAC2002 file for a 315/80R22.5 truck tire has PKX1 = 14.8; 12 keeps the wheel modes "
         "inside RK4's stability region at 1 ms and puts the braking peak near 19 % slip]",
     )
-    mu: float = _p(1.0, "road adhesion coefficient [spec §2.4, §8 A6: mu g / v_x = 0.654 rad/s at 15 m/s]")
+    mu: float = _p(
+        1.0, "road adhesion coefficient [spec §2.4, §8 A6: mu g / v_x = 0.654 rad/s at 15 m/s]"
+    )
     # --- wheels (spec §5.3 [GUESS]) ---
     r_w: float = _p(0.5, "wheel rolling radius, m [GUESS, spec §5.3]")
     J_w: float = _p(10.0, "wheel spin inertia, kg m^2 [GUESS, spec §5.3]")
@@ -179,7 +185,7 @@ class TruckParams:
         """Yaw-stability bound μ g / v_x, rad/s (paper Eq. 8, spec §8 A6)."""
         return self.mu * self.g / max(abs(v_x), self.v_min)
 
-    def replace(self, **changes: float) -> "TruckParams":
+    def replace(self, **changes: float) -> TruckParams:
         """A copy with ``changes`` applied (validated); unknown names raise ``ValueError``."""
         unknown = set(changes) - {f.name for f in fields(self)}
         if unknown:

@@ -145,7 +145,9 @@ def _p(default, doc: str):
     return field(default=default, metadata={"doc": doc})
 
 
-def _check_number(cls: str, name: str, v, *, positive=False, nonneg=False, allow_inf=False) -> float:
+def _check_number(
+    cls: str, name: str, v, *, positive=False, nonneg=False, allow_inf=False
+) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
         raise ValueError(f"{cls}.{name} must be a real number, got {v!r}")
     v = float(v)
@@ -207,7 +209,9 @@ class BrakeActuatorParams(_Params):
         c = "BrakeActuatorParams"
         object.__setattr__(self, "tau", _check_number(c, "tau", self.tau, nonneg=True))
         object.__setattr__(
-            self, "rate_max", _check_number(c, "rate_max", self.rate_max, positive=True, allow_inf=True)
+            self,
+            "rate_max",
+            _check_number(c, "rate_max", self.rate_max, positive=True, allow_inf=True),
         )
         object.__setattr__(
             self, "torque_max", _check_number(c, "torque_max", self.torque_max, positive=True)
@@ -238,7 +242,9 @@ class QuarterCarParams(_Params):
         "corner mass, kg [spec §7 item 11 [GUESS]: m/4 with m = 747 kg (spec §4.1); reproduces "
         "the two-equilibria claim at 600 N m, spec §2.4]",
     )
-    g: float = _p(9.81, "gravitational acceleration, m/s^2 [spec §4.1 derived values use g = 9.81 [GUESS]]")
+    g: float = _p(
+        9.81, "gravitational acceleration, m/s^2 [spec §4.1 derived values use g = 9.81 [GUESS]]"
+    )
     R_e: float = _p(0.25, "effective wheel radius, m [spec §4.1]")
     I_w: float = _p(2.1, "wheel spin inertia, kg m^2 [spec §4.1]")
     u_guard: float = _p(
@@ -252,7 +258,9 @@ class QuarterCarParams(_Params):
     def __post_init__(self) -> None:
         c = "QuarterCarParams"
         for name in ("m_c", "g", "R_e", "I_w", "u_guard"):
-            object.__setattr__(self, name, _check_number(c, name, getattr(self, name), positive=True))
+            object.__setattr__(
+                self, name, _check_number(c, name, getattr(self, name), positive=True)
+            )
         if not isinstance(self.actuator, BrakeActuatorParams):
             raise ValueError(f"{c}.actuator must be a BrakeActuatorParams, got {self.actuator!r}")
 
@@ -271,15 +279,21 @@ class HalfCarParams(_Params):
     2289.4 N front, 1374.6 N rear (spec §4.1 [DERIVED]).
     """
 
-    m: float = _p(747.0, "vehicle mass, kg [spec §4.1]; the half car carries m/2 [spec §2.5, §7 item 14]")
+    m: float = _p(
+        747.0, "vehicle mass, kg [spec §4.1]; the half car carries m/2 [spec §2.5, §7 item 14]"
+    )
     a: float = _p(0.8066, "CG to front axle, m [spec §4.1]")
     b: float = _p(1.3434, "CG to rear axle, m [spec §4.1]")
     h: float = _p(0.490, "CG height, m [spec §4.1]")
-    g: float = _p(9.81, "gravitational acceleration, m/s^2 [spec §4.1 derived values use g = 9.81 [GUESS]]")
+    g: float = _p(
+        9.81, "gravitational acceleration, m/s^2 [spec §4.1 derived values use g = 9.81 [GUESS]]"
+    )
     R_e: float = _p(0.25, "effective wheel radius (front and rear), m [spec §4.1]")
     I_wf: float = _p(2.1, "front wheel spin inertia, kg m^2 [spec §4.1]")
     I_wr: float = _p(2.1, "rear wheel spin inertia, kg m^2 [spec §4.1]")
-    u_guard: float = _p(1.0, "low-speed slip guard, m/s [placeholder, numerical; as QuarterCarParams]")
+    u_guard: float = _p(
+        1.0, "low-speed slip guard, m/s [placeholder, numerical; as QuarterCarParams]"
+    )
     actuator: BrakeActuatorParams = _p(
         DEFAULT_ACTUATOR, "brake actuator, same for both wheels, see BrakeActuatorParams"
     )
@@ -287,7 +301,9 @@ class HalfCarParams(_Params):
     def __post_init__(self) -> None:
         c = "HalfCarParams"
         for name in ("m", "a", "b", "g", "R_e", "I_wf", "I_wr", "u_guard"):
-            object.__setattr__(self, name, _check_number(c, name, getattr(self, name), positive=True))
+            object.__setattr__(
+                self, name, _check_number(c, name, getattr(self, name), positive=True)
+            )
         object.__setattr__(self, "h", _check_number(c, "h", self.h, nonneg=True))
         if not isinstance(self.actuator, BrakeActuatorParams):
             raise ValueError(f"{c}.actuator must be a BrakeActuatorParams, got {self.actuator!r}")
@@ -464,7 +480,9 @@ def slip_rate(lam, u, T_b, params: QuarterCarParams = QuarterCarParams(), mu_par
     lam = np.asarray(lam, dtype=float)
     u = np.asarray(u, dtype=float)
     k = (1.0 - lam) / p.m_c + p.R_e**2 / p.I_w
-    return -k * p.F_z * _bk.mu(lam, mu_params) / u + p.R_e * np.asarray(T_b, dtype=float) / (p.I_w * u)
+    return -k * p.F_z * _bk.mu(lam, mu_params) / u + p.R_e * np.asarray(T_b, dtype=float) / (
+        p.I_w * u
+    )
 
 
 def equilibrium_torque(lam, params: QuarterCarParams = QuarterCarParams(), mu_params=DRY_ASPHALT):
@@ -474,7 +492,9 @@ def equilibrium_torque(lam, params: QuarterCarParams = QuarterCarParams(), mu_pa
     """
     p = params
     lam = np.asarray(lam, dtype=float)
-    return (p.I_w / p.R_e) * (p.R_e**2 / p.I_w + (1.0 - lam) / p.m_c) * p.F_z * _bk.mu(lam, mu_params)
+    return (
+        (p.I_w / p.R_e) * (p.R_e**2 / p.I_w + (1.0 - lam) / p.m_c) * p.F_z * _bk.mu(lam, mu_params)
+    )
 
 
 def slip_pole(lam, u, params: QuarterCarParams = QuarterCarParams(), mu_params=DRY_ASPHALT):
@@ -504,7 +524,9 @@ def max_equilibrium_torque(params: QuarterCarParams = QuarterCarParams(), mu_par
     return float(-res.fun), float(res.x)
 
 
-def slip_equilibria(T_b: float, params: QuarterCarParams = QuarterCarParams(), mu_params=DRY_ASPHALT):
+def slip_equilibria(
+    T_b: float, params: QuarterCarParams = QuarterCarParams(), mu_params=DRY_ASPHALT
+):
     """Slip equilibria lambda in (0, 1] for brake torque ``T_b`` (N m), ascending (spec §2.4).
 
     Roots of ``equilibrium_torque(lambda) = T_b`` found by bracketing on a fine grid and Brent's
@@ -524,7 +546,10 @@ def slip_equilibria(T_b: float, params: QuarterCarParams = QuarterCarParams(), m
         else:
             r = brentq(
                 lambda l: float(equilibrium_torque(l, params, mu_params)) - float(T_b),
-                lo, hi, xtol=1e-14, rtol=1e-14,
+                lo,
+                hi,
+                xtol=1e-14,
+                rtol=1e-14,
             )
         roots.append(r)
     if f[-1] == 0.0:
@@ -539,25 +564,58 @@ def slip_equilibria(T_b: float, params: QuarterCarParams = QuarterCarParams(), m
 # Packed parameter layout (float64 vectors) for the kernels.
 QC_M_C, QC_G, QC_RE, QC_IW, QC_UG, QC_TAU, QC_RATE, QC_TMAX, QC_C1, QC_C2, QC_C3 = range(11)
 QC_N_PARAMS = 11
-(HC_M, HC_A, HC_B, HC_H, HC_G, HC_RE, HC_IWF, HC_IWR, HC_UG, HC_TAU, HC_RATE, HC_TMAX,
- HC_C1F, HC_C2F, HC_C3F, HC_C1R, HC_C2R, HC_C3R) = range(18)
+(
+    HC_M,
+    HC_A,
+    HC_B,
+    HC_H,
+    HC_G,
+    HC_RE,
+    HC_IWF,
+    HC_IWR,
+    HC_UG,
+    HC_TAU,
+    HC_RATE,
+    HC_TMAX,
+    HC_C1F,
+    HC_C2F,
+    HC_C3F,
+    HC_C1R,
+    HC_C2R,
+    HC_C3R,
+) = range(18)
 HC_N_PARAMS = 18
 
 
 @lru_cache(maxsize=256)
-def pack_quarter_car(params: QuarterCarParams = QuarterCarParams(), mu_params=DRY_ASPHALT) -> np.ndarray:
+def pack_quarter_car(
+    params: QuarterCarParams = QuarterCarParams(), mu_params=DRY_ASPHALT
+) -> np.ndarray:
     """Read-only float64 parameter vector for the quarter-car kernels (cached per pair)."""
     a = params.actuator
     v = np.array(
-        [params.m_c, params.g, params.R_e, params.I_w, params.u_guard, a.tau, a.rate_max,
-         a.torque_max, mu_params.c1, mu_params.c2, mu_params.c3],
+        [
+            params.m_c,
+            params.g,
+            params.R_e,
+            params.I_w,
+            params.u_guard,
+            a.tau,
+            a.rate_max,
+            a.torque_max,
+            mu_params.c1,
+            mu_params.c2,
+            mu_params.c3,
+        ],
         dtype=np.float64,
     )
     v.flags.writeable = False
     return v
 
 
-def check_half_car(params: HalfCarParams, mu_front: BurckhardtParams, mu_rear: BurckhardtParams) -> None:
+def check_half_car(
+    params: HalfCarParams, mu_front: BurckhardtParams, mu_rear: BurckhardtParams
+) -> None:
     """Raise ValueError if load transfer can make a normal load negative for these surfaces.
 
     The closed-form a_x is linear-fractional in (mu_f, mu_r); checking the corners of the box
@@ -592,8 +650,22 @@ def pack_half_car(
     check_half_car(params, mu_front, mu_rear)
     a = params.actuator
     v = np.array(
-        [params.m, params.a, params.b, params.h, params.g, params.R_e, params.I_wf, params.I_wr,
-         params.u_guard, a.tau, a.rate_max, a.torque_max, *mu_front.as_tuple(), *mu_rear.as_tuple()],
+        [
+            params.m,
+            params.a,
+            params.b,
+            params.h,
+            params.g,
+            params.R_e,
+            params.I_wf,
+            params.I_wr,
+            params.u_guard,
+            a.tau,
+            a.rate_max,
+            a.torque_max,
+            *mu_front.as_tuple(),
+            *mu_rear.as_tuple(),
+        ],
         dtype=np.float64,
     )
     v.flags.writeable = False
@@ -811,9 +883,17 @@ def half_car_rollout_kernel(x0, cmds, dt, n_sub, p):
 
 
 def _check_step_args(dt_control, n_substeps):
-    if not (isinstance(dt_control, (int, float, np.floating)) and math.isfinite(dt_control) and dt_control > 0):
+    if not (
+        isinstance(dt_control, (int, float, np.floating))
+        and math.isfinite(dt_control)
+        and dt_control > 0
+    ):
         raise ValueError(f"dt_control must be a finite number > 0 s, got {dt_control!r}")
-    if isinstance(n_substeps, bool) or not isinstance(n_substeps, (int, np.integer)) or n_substeps < 1:
+    if (
+        isinstance(n_substeps, bool)
+        or not isinstance(n_substeps, (int, np.integer))
+        or n_substeps < 1
+    ):
         raise ValueError(f"n_substeps must be an integer >= 1, got {n_substeps!r}")
 
 
@@ -836,11 +916,15 @@ def step_quarter_car(
     x = np.ascontiguousarray(state, dtype=np.float64)
     if x.ndim == 1:
         if x.shape[0] != 4:
-            raise ValueError(f"quarter-car state must have 4 entries {QC_STATE_NAMES}, got {x.shape}")
+            raise ValueError(
+                f"quarter-car state must have 4 entries {QC_STATE_NAMES}, got {x.shape}"
+            )
         return quarter_car_step_kernel(x, float(torque_cmd), float(dt_control), int(n_substeps), p)
     if x.ndim != 2 or x.shape[1] != 4:
         raise ValueError(f"quarter-car states must have shape (N, 4), got {x.shape}")
-    cmds = np.ascontiguousarray(np.broadcast_to(np.asarray(torque_cmd, dtype=np.float64), (x.shape[0],)))
+    cmds = np.ascontiguousarray(
+        np.broadcast_to(np.asarray(torque_cmd, dtype=np.float64), (x.shape[0],))
+    )
     P = np.broadcast_to(p, (x.shape[0], QC_N_PARAMS))
     return quarter_car_step_batch_kernel(x, cmds, float(dt_control), int(n_substeps), P)
 
@@ -869,7 +953,9 @@ def step_half_car(
                 f"half-car state must have 6 entries {HC_STATE_NAMES} and the command 2 "
                 f"(T_bf, T_br); got {x.shape}, {cmd.shape}"
             )
-        return half_car_step_kernel(x, np.ascontiguousarray(cmd), float(dt_control), int(n_substeps), p)
+        return half_car_step_kernel(
+            x, np.ascontiguousarray(cmd), float(dt_control), int(n_substeps), p
+        )
     if x.ndim != 2 or x.shape[1] != 6:
         raise ValueError(f"half-car states must have shape (N, 6), got {x.shape}")
     cmds = np.ascontiguousarray(np.broadcast_to(cmd, (x.shape[0], 2)))
@@ -890,7 +976,9 @@ def rollout_quarter_car(
     return quarter_car_rollout_kernel(
         np.ascontiguousarray(x0, dtype=np.float64),
         np.ascontiguousarray(torque_cmds, dtype=np.float64).reshape(-1),
-        float(dt_control), int(n_substeps), pack_quarter_car(params, mu_params),
+        float(dt_control),
+        int(n_substeps),
+        pack_quarter_car(params, mu_params),
     )
 
 
@@ -908,11 +996,15 @@ def rollout_half_car(
     return half_car_rollout_kernel(
         np.ascontiguousarray(x0, dtype=np.float64),
         np.ascontiguousarray(torque_cmds, dtype=np.float64).reshape(-1, 2),
-        float(dt_control), int(n_substeps), pack_half_car(params, mu_front, mu_rear),
+        float(dt_control),
+        int(n_substeps),
+        pack_half_car(params, mu_front, mu_rear),
     )
 
 
-def quarter_car_initial_state(u0: float = 20.0, params: QuarterCarParams = QuarterCarParams()) -> np.ndarray:
+def quarter_car_initial_state(
+    u0: float = 20.0, params: QuarterCarParams = QuarterCarParams()
+) -> np.ndarray:
     """Free-rolling state at speed u0 (m/s): omega = u0/R_e, T_b = 0, s = 0 (spec §8.1)."""
     return np.array([u0, u0 / params.R_e, 0.0, 0.0])
 

@@ -22,7 +22,9 @@ def _plt():
     return plt
 
 
-def figure7_partition(law, theta: np.ndarray, path: Path, n: int = 90, psi_span: float = 0.4, r_span: float = 0.6) -> dict:
+def figure7_partition(
+    law, theta: np.ndarray, path: Path, n: int = 90, psi_span: float = 0.4, r_span: float = 0.6
+) -> dict:
     """Region index over a (ψ, ψ̇) grid around ``theta`` (state indices 3 and 2); returns stats."""
     plt = _plt()
     psi = theta[3] + np.linspace(-psi_span, psi_span, n)
@@ -35,22 +37,36 @@ def figure7_partition(law, theta: np.ndarray, path: Path, n: int = 90, psi_span:
             idx[a, b] = law.locate(th)
     fig, ax = plt.subplots(figsize=(6, 5))
     shown = np.where(idx < 0, np.nan, idx % 20)
-    ax.imshow(shown, origin="lower", extent=[psi[0], psi[-1], r[0], r[-1]], aspect="auto", cmap="tab20",
-              interpolation="nearest")
+    ax.imshow(
+        shown,
+        origin="lower",
+        extent=[psi[0], psi[-1], r[0], r[-1]],
+        aspect="auto",
+        cmap="tab20",
+        interpolation="nearest",
+    )
     if np.any(idx < 0):
         ax.contourf(psi, r, (idx < 0).astype(float), levels=[0.5, 1.5], colors=["0.2"])
     ax.plot(theta[3], theta[2], "k+", ms=12)
     ax.set_xlabel("yaw angle ψ [rad]")
     ax.set_ylabel("yaw rate ψ̇ [rad/s]")
     n_reg = len(np.unique(idx[idx >= 0]))
-    ax.set_title(f"explicit MPC: section of the partition ({n_reg} regions; dark: not covered)", fontsize=9)
+    ax.set_title(
+        f"explicit MPC: section of the partition ({n_reg} regions; dark: not covered)", fontsize=9
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return {"regions_in_section": float(n_reg), "section_coverage": float(np.mean(idx >= 0))}
 
 
-def figure8_regions(t: np.ndarray, regions: np.ndarray, time_explicit_ms: np.ndarray, time_implicit_ms: np.ndarray, path: Path) -> None:
+def figure8_regions(
+    t: np.ndarray,
+    regions: np.ndarray,
+    time_explicit_ms: np.ndarray,
+    time_implicit_ms: np.ndarray,
+    path: Path,
+) -> None:
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     axes[0].step(t, np.where(regions < 0, np.nan, regions), where="post", lw=1)
@@ -97,8 +113,17 @@ def paper_figures(out_dir: Path) -> dict:
     empc.reset(env)
     for _ in range(int(round(2.5 / env.unwrapped.dt))):
         obs, *_ = env.step(empc.predict(obs)[0])
-    stats = figure7_partition(empc.law, pack_theta(empc.qp_arguments(obs)), out_dir / "fig7_partition.png", n=60)
-    stats.update({"regions": float(empc.law.n_regions), "paper_coverage": float(np.mean(regions >= 0)),
-                  "paper_distinct_regions": float(len(np.unique(regions[regions >= 0])))})
-    stats.update({k: float(v) for k, v in getattr(empc, "meta", {}).items() if isinstance(v, (int, float))})
+    stats = figure7_partition(
+        empc.law, pack_theta(empc.qp_arguments(obs)), out_dir / "fig7_partition.png", n=60
+    )
+    stats.update(
+        {
+            "regions": float(empc.law.n_regions),
+            "paper_coverage": float(np.mean(regions >= 0)),
+            "paper_distinct_regions": float(len(np.unique(regions[regions >= 0]))),
+        }
+    )
+    stats.update(
+        {k: float(v) for k, v in getattr(empc, "meta", {}).items() if isinstance(v, (int, float))}
+    )
     return stats

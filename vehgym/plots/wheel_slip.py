@@ -32,7 +32,7 @@ def figure_friction_curves(path: Path) -> dict[str, float]:
     fig, ax = plt.subplots(figsize=(6, 4))
     peaks = {}
     for name, p in bk.SURFACES.items():
-        line, = ax.plot(lam, bk.mu(lam, p), label=name.replace("_", " "))
+        (line,) = ax.plot(lam, bk.mu(lam, p), label=name.replace("_", " "))
         ax.plot(p.lambda_star, p.mu_max, "o", color=line.get_color(), ms=4)
         peaks[name] = float(p.lambda_star)
     ax.set_xlabel("slip λ [-]")
@@ -58,8 +58,14 @@ def figure_equilibria(path: Path, T_b: float = 600.0) -> dict[str, float]:
     out = {}
     for i, l in enumerate(eq):
         stable = float(wsm.slip_pole(l, 20.0)) < 0
-        ax.plot(l, T_b, "o" if stable else "x", color="g" if stable else "r", ms=7,
-                label=f"λ = {l:.3f} ({'stable' if stable else 'unstable'})")
+        ax.plot(
+            l,
+            T_b,
+            "o" if stable else "x",
+            color="g" if stable else "r",
+            ms=7,
+            label=f"λ = {l:.3f} ({'stable' if stable else 'unstable'})",
+        )
         out[f"equilibrium_{i}"] = float(l)
     ax.set_xlabel("slip λ [-]")
     ax.set_ylabel("brake torque [N m]")

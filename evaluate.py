@@ -112,9 +112,9 @@ def print_table(env_id: str, rows: list[dict], columns: list[str]) -> None:
     ]
     widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
     print(f"\n== {env_id} ==")
-    print("  ".join(h.ljust(w) for h, w in zip(head, widths)))
+    print("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)))
     for c in cells:
-        print("  ".join(x.ljust(w) for x, w in zip(c, widths)))
+        print("  ".join(x.ljust(w) for x, w in zip(c, widths, strict=True)))
 
 
 def plot_paper(env_id: str, episodes, path: Path) -> None:
@@ -134,7 +134,7 @@ def plot_paper(env_id: str, episodes, path: Path) -> None:
     colours = {ep.policy: f"C{i % 10}" for i, ep in enumerate(episodes)}
     for ep in episodes:
         t = ep.trajectory["t"]
-        for ax, (title, keys, _unit, scale) in zip(axes, spec.plots):
+        for ax, (title, keys, _unit, scale) in zip(axes, spec.plots, strict=True):
             signals = [k for k in keys if not k.endswith("_ref")]
             for k in keys:
                 if k.endswith("_ref"):
@@ -157,12 +157,12 @@ def plot_paper(env_id: str, episodes, path: Path) -> None:
                 fontsize=9,
             )
     for sig, lim in spec.limits:
-        for ax, (title, keys, _u, scale) in zip(axes, spec.plots):
+        for ax, (_title, keys, _u, scale) in zip(axes, spec.plots, strict=True):
             if sig in keys:
                 ep = longest
                 ax.plot(ep.trajectory["t"], ep.trajectory[lim] * scale, "k:", lw=0.8)
                 ax.plot(ep.trajectory["t"], -ep.trajectory[lim] * scale, "k:", lw=0.8)
-        for ax, (title, keys, _u, _s) in zip(axes, spec.plots):
+        for ax, (_title, keys, _u, _s) in zip(axes, spec.plots, strict=True):
             if spec.safety in keys:
                 ax.axhline(spec.safety_limit, color="r", lw=0.6)
                 ax.axhline(-spec.safety_limit, color="r", lw=0.6)

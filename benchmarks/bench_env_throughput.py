@@ -55,7 +55,7 @@ def main() -> None:
         cases["lane-keeping-v0 (highway-env)"] = lambda: gym.make("lane-keeping-v0")
     except ImportError:
         print("highway-env not installed: skipping lane-keeping-v0")
-    print(f"{'env':40s} {'steps/s (median of %d)' % args.repeats:>24s}")
+    print(f"{'env':40s} {f'steps/s (median of {args.repeats})':>24s}")
     for name, make in cases.items():
         n = args.steps if "highway" not in name else max(args.steps // 4, 1000)
         rates = [steps_per_second(make, n, seed=r) for r in range(args.repeats)]

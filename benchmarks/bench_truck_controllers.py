@@ -40,7 +40,7 @@ def main() -> None:
     )
     for name, factory in policies.items():
         steps, solves = [], []
-        for r in range(args.repeats):
+        for _ in range(args.repeats):
             env = gym.make("TruckRollover-v0")
             ctrl = factory()
             ep = rollout(env, ctrl, seed=0, policy_name=name)

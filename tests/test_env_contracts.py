@@ -56,7 +56,7 @@ def test_same_seed_same_actions_bit_identical(env_id):
     a = _rollout(env, 123, actions)
     b = _rollout(gym.make(env_id, **RANDOM_KW.get(env_id, {})), 123, actions)
     assert len(a) == len(b)
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=True):
         assert np.array_equal(x, y)
     # an unseeded reset continues the seeded stream (no reseeding from entropy)
     env.reset(seed=5)
@@ -81,7 +81,7 @@ def test_vector_env_matches_single_envs(env_id):
     venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="sync", **kw)
     obs, _ = venv.reset(seed=[7, 8])
     singles = [gym.make(env_id, **kw) for _ in range(2)]
-    s_obs = [e.reset(seed=s)[0] for e, s in zip(singles, [7, 8])]
+    s_obs = [e.reset(seed=s)[0] for e, s in zip(singles, [7, 8], strict=True)]
     assert np.array_equal(obs, np.stack(s_obs))
     rng = np.random.default_rng(1)
     for _ in range(50):

@@ -113,7 +113,9 @@ def test_training_is_deterministic_given_the_seed(tmp_path):
     env_id = "TruckRollover-v0"
     m1, r1, _, _ = _short_run(tmp_path, env_id, "ppo", seed=5, steps=192, tag="x")
     m2, r2, _, _ = _short_run(tmp_path, env_id, "ppo", seed=5, steps=192, tag="y")
-    for (k, p1), p2 in zip(m1.policy.state_dict().items(), m2.policy.state_dict().values()):
+    for (k, p1), p2 in zip(
+        m1.policy.state_dict().items(), m2.policy.state_dict().values(), strict=True
+    ):
         assert np.array_equal(p1.numpy(), p2.numpy()), k
     assert r1["final_eval"]["return"] == r2["final_eval"]["return"]
 

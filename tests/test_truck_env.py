@@ -55,7 +55,7 @@ def test_termination_charges_remaining_steps_and_truncation_comes_from_time_limi
     ctrl = make("feedback", env)
     obs, _ = env.reset(seed=0)
     ctrl.reset(env)
-    for k in range(750):
+    for _ in range(750):
         obs, r, term, trunc, info = env.step(ctrl.predict(obs)[0])
         assert not term
     assert trunc and info["t"] == pytest.approx(15.0)

@@ -34,10 +34,10 @@ def _env_trajectory(scenario, steps=None, random_actions=False):
 def _radau(x0, ds, us, P, dt):
     xs = [x0]
     x = x0.copy()
-    for d, u in zip(ds, us):
+    for d, u in zip(ds, us, strict=True):
         D, U = d[None, :], u[None, :]
         sol = solve_ivp(
-            lambda t, y: tm.deriv_batch(y[None, :], U, D, P)[0][0],
+            lambda t, y, U=U, D=D: tm.deriv_batch(y[None, :], U, D, P)[0][0],
             (0.0, dt),
             x,
             method="Radau",

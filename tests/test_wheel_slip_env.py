@@ -369,7 +369,7 @@ def test_half_car_same_seed_same_trajectory():
                 traj.append(env.reset()[0])
         out.append(traj)
     assert len(out[0]) == len(out[1])
-    assert all(np.array_equal(x, y) for x, y in zip(*out))
+    assert all(np.array_equal(x, y) for x, y in zip(*out, strict=True))
 
 
 def test_half_car_open_loop_locks_and_load_transfer_shows():

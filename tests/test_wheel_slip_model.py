@@ -6,6 +6,7 @@ Reference numbers: specs/wheel-slip.md §2.3 (derived friction table), §2.4 (eq
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -153,10 +154,10 @@ def _radau_rollout(deriv, x0, cmds, wheels, torques, torque_max, ideal, rtol=1e-
                     locked[j] = False
             lk = np.array(locked)
 
-            def make_event(j):
+            def make_event(j, lk=lk, c=c):
                 if locked[j]:
 
-                    def ev(tt, yy, j=j):
+                    def ev(tt, yy, j=j, lk=lk, c=c):
                         free = lk.copy()
                         free[j] = False
                         return deriv(yy, c, free)[wheels[j]]  # net torque - brake torque
@@ -173,7 +174,7 @@ def _radau_rollout(deriv, x0, cmds, wheels, torques, torque_max, ideal, rtol=1e-
 
             events = [make_event(j) for j in range(len(wheels))]
             sol = solve_ivp(
-                lambda tt, yy: deriv(yy, c, lk),
+                lambda tt, yy, c=c, lk=lk: deriv(yy, c, lk),
                 (t, t_end),
                 y,
                 method="Radau",
@@ -289,7 +290,7 @@ def test_kernel_rhs_equals_numpy_reference():
             x = np.array(x)
             x[2] = 800.0
             got = ws.step_quarter_car(x, 800.0, h, 1, qp, mu)
-            want = rk4(lambda y: ws.quarter_car_deriv(y, 800.0, qp, mu), x, h)
+            want = rk4(lambda y, mu=mu: ws.quarter_car_deriv(y, 800.0, qp, mu), x, h)
             np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-12)
     hp = ws.HalfCarParams(actuator=ws.IDEAL_ACTUATOR)
     x = np.array([18.0, 60.0, 70.0, 900.0, 400.0, 1.0])
@@ -332,7 +333,7 @@ def test_actuator_closed_form_matches_ode(act):
         got = ws.actuator_torque(T0, c, t, act)
         if act.tau > 0:
             sol = solve_ivp(
-                lambda tt, y: np.clip((cs - y) / act.tau, -act.rate_max, act.rate_max),
+                lambda tt, y, cs=cs: np.clip((cs - y) / act.tau, -act.rate_max, act.rate_max),
                 (0, 0.3),
                 [T0],
                 t_eval=t,
@@ -479,7 +480,7 @@ def test_bad_parameters_raise(make, match):
 
 def test_parameters_are_frozen_and_documented():
     p = ws.QuarterCarParams()
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         p.m_c = 1.0  # type: ignore[misc]
     assert p.replace(m_c=200.0).m_c == 200.0
     for cls in (ws.QuarterCarParams, ws.HalfCarParams, ws.BrakeActuatorParams, bk.BurckhardtParams):

@@ -69,7 +69,7 @@ _BRAKE_EPS = 1.0  # N m: brake torque above which a wheel counts as braked
 
 def _lerp(c0, c1, a):
     a = min(max(a, 0.0), 1.0)
-    return tuple(int(round(u + (v - u) * a)) for u, v in zip(c0, c1))
+    return tuple(int(round(u + (v - u) * a)) for u, v in zip(c0, c1, strict=True))
 
 
 def _load_colour(ratio: float):
@@ -539,7 +539,7 @@ class TruckRenderer:
             arr = np.asarray(h)
             xs = P.left + (arr[:, 0] - t0) / _HIST_SECONDS * P.width
             for col_idx, col in ((2, _YAW), (1, _OK)):
-                pts = list(zip(xs, [vy(v) for v in arr[:, col_idx]]))
+                pts = list(zip(xs, [vy(v) for v in arr[:, col_idx]], strict=True))
                 pg.draw.aalines(surf, col, False, pts)
         self._text(
             surf,

@@ -287,7 +287,7 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         eps = self.param_randomization
         if eps > 0:
             scale = self.np_random.uniform(1 - eps, 1 + eps, size=len(_RANDOMIZED))
-            changes = {n: getattr(p, n) * s for n, s in zip(_RANDOMIZED, scale)}
+            changes = {n: getattr(p, n) * s for n, s in zip(_RANDOMIZED, scale, strict=True)}
             changes["m"] = changes["m_s"] + p.m_uf + p.m_ur
             p = p.replace(**changes)
         return p
@@ -468,7 +468,7 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
 
     def _draw(self, renderer) -> np.ndarray:
         x = self._x[0]
-        aux = dict(zip(tm.AUX_NAMES, self._aux[0].tolist()))
+        aux = dict(zip(tm.AUX_NAMES, self._aux[0].tolist(), strict=True))
         aux["delta_f"] = float(self._df_grid[self._k])
         aux["yaw_rate_limit"] = self._true_params.yaw_rate_limit(x[0])
         lo = max(self._k - 150, 0)

@@ -31,6 +31,7 @@ which would make a cut-off look "better than ideal"):
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -149,7 +150,9 @@ class WheelSlipScenario:
             raise ValueError(
                 f"WheelSlipScenario: {len(surfaces)} surfaces need {len(surfaces) - 1} switch distances, got {len(d)}"
             )
-        if any(not math.isfinite(x) or x <= 0 for x in d) or any(b <= a for a, b in zip(d, d[1:])):
+        if any(not math.isfinite(x) or x <= 0 for x in d) or any(
+            b <= a for a, b in itertools.pairwise(d)
+        ):
             raise ValueError(
                 f"WheelSlipScenario.switch_distances must be finite, > 0 and ascending, got {d}"
             )
@@ -160,7 +163,7 @@ class WheelSlipScenario:
     def segments(self) -> tuple[tuple[float, bk.BurckhardtParams], ...]:
         """((start distance m, Burckhardt parameters), ...) along the track."""
         starts = (0.0, *self.switch_distances)
-        return tuple((s, surface_params(n)) for s, n in zip(starts, self.surfaces))
+        return tuple((s, surface_params(n)) for s, n in zip(starts, self.surfaces, strict=True))
 
     def surface_index(self, s: float) -> int:
         """Index into :attr:`surfaces` of the road at distance ``s`` (m)."""

@@ -399,7 +399,7 @@ class TruckModel:
     def aux(self, x, u, d) -> dict[str, float]:
         """Named auxiliary outputs of the true plant at one state."""
         a = aux_batch(x, u, d, self._p_true)[0]
-        return dict(zip(AUX_NAMES, a.tolist()))
+        return dict(zip(AUX_NAMES, a.tolist(), strict=True))
 
     def linearize(self, x, u, d, p: TruckParams | None = None, eps: float = 1e-6):
         """Central-difference Jacobians (A, B, B_d) of f at (x, u, d) with parameters ``p``

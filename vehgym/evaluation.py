@@ -195,7 +195,8 @@ def rollout(
         for j, a in enumerate(np.ravel(action)):
             rows.setdefault(f"action_{j}", []).append(float(a))
     traj = {k: np.asarray(v) for k, v in rows.items()}
-    metrics = episode_metrics(traj, spec, env.unwrapped.dt, bool(terminated))
+    base: Any = env.unwrapped  # every vehgym env has a control period `dt`
+    metrics = episode_metrics(traj, spec, float(base.dt), bool(terminated))
     stats = policy.stats() if hasattr(policy, "stats") else {}
     scen = getattr(env.unwrapped, "scenario", None)
     return Episode(policy_name, seed, getattr(scen, "name", "?"), traj, metrics, stats)

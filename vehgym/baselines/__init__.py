@@ -6,6 +6,7 @@ Every controller follows :class:`vehgym.baselines.base.Controller` (SB3 ``predic
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from .base import Controller, Policy, ZeroController
 
@@ -25,11 +26,11 @@ def available(env_id: str) -> list[str]:
     return list(_REGISTRY.get(env_id, {}))
 
 
-def make(name: str, env) -> Controller:
+def make(name: str, env: Any) -> Controller:
     """Build controller ``name`` for ``env`` (an env instance or an env id) and bind it with reset."""
     _load_builtin()
     env_id = env if isinstance(env, str) else env.unwrapped.spec.id if env.unwrapped.spec else None
-    table = _REGISTRY.get(env_id, {})
+    table = _REGISTRY.get(env_id or "", {})
     if name not in table:
         raise ValueError(f"unknown controller {name!r} for {env_id}; available: {sorted(table)}")
     ctrl = table[name]()

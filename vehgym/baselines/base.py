@@ -35,17 +35,33 @@ class Controller:
 
     def __init__(self) -> None:
         self._times: list[float] = []
-        self.env = None
+        self._env: Any = None
 
-    def reset(self, env) -> None:
+    @property
+    def env(self) -> Any:
+        """The bound env (``env.unwrapped``); typed ``Any`` as each design reads its own env's
+        attributes (``model.nominal``, ``scenario``, ``obs_index``, ``dt``)."""
+        if self._env is None:
+            raise RuntimeError(
+                f"{type(self).__name__}: call reset(env) before using the controller"
+            )
+        return self._env
+
+    def reset(self, env: Any) -> None:
         """Bind to ``env`` (a Gymnasium env or wrapper) for a new episode."""
-        self.env = env.unwrapped
+        self._env = env.unwrapped
         self._times.clear()
 
     def act(self, obs: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         t0 = time.perf_counter()
         action = np.asarray(self.act(np.asarray(observation)), dtype=np.float32)
         self._times.append(time.perf_counter() - t0)
@@ -69,5 +85,5 @@ class ZeroController(Controller):
 
     name = "none"
 
-    def act(self, obs):
+    def act(self, obs: np.ndarray) -> np.ndarray:
         return np.zeros(self.env.action_space.shape, dtype=np.float32)

@@ -334,6 +334,7 @@ class LinearModel:
     @property
     def nd(self) -> int:
         """Number of measured / previewed disturbances."""
+        assert self.Bd is not None  # __post_init__ fills the defaults
         return self.Bd.shape[1]
 
 
@@ -461,9 +462,9 @@ class MPCConfig:
             lo, hi = getattr(self, lo_name), getattr(self, hi_name)
             if lo is not None and hi is not None and lo.shape == hi.shape and np.any(lo > hi):
                 raise ValueError(f"{lo_name} > {hi_name} for some entries: {lo} > {hi}")
-        if self.du_min is not None and np.any(self.du_min > 0):
+        if self.du_min is not None and np.any(np.asarray(self.du_min) > 0):
             raise ValueError("du_min must be <= 0 (a zero move must be feasible)")
-        if self.du_max is not None and np.any(self.du_max < 0):
+        if self.du_max is not None and np.any(np.asarray(self.du_max) < 0):
             raise ValueError("du_max must be >= 0 (a zero move must be feasible)")
 
 
@@ -809,6 +810,8 @@ class LinearMPC:
             Hessian that is not positive definite.
     """
 
+    _iter_max: int  # largest solver iteration count since reset_stats()
+
     def __init__(self, model: LinearModel, config: MPCConfig) -> None:
         if not isinstance(model, LinearModel):
             raise ValueError(f"model must be a LinearModel, got {type(model).__name__}")
@@ -916,6 +919,7 @@ class LinearMPC:
     def _condense(self, Q: np.ndarray, R_du: np.ndarray, R_u: np.ndarray | None) -> None:
         m = self._model
         A, B, C, Bd, Dd, e = m.A, m.B, m.C, m.Bd, m.Dd, m.e
+        assert Bd is not None and Dd is not None and e is not None  # LinearModel defaults
         nx, nu, ny, nd, Hp, Hc = self._nx, self._nu, self._ny, self._nd, self._Hp, self._Hc
 
         # Markov parameters C A^j [B Bd e] for j = 0..Hp-1 and free response C A^k, k = 1..Hp.
@@ -960,7 +964,7 @@ class LinearMPC:
             Rubar = np.kron(np.eye(Hp), R_u)
             H_du += T.T @ Rubar @ T
             Ku = 2.0 * (T.T @ Rubar)  # f_du += Ku (1 u_prev - U_ref)
-            self._Rubar = Rubar
+            self._Rubar: np.ndarray | None = Rubar
         else:
             self._Rubar = None
         H[:n_du, :n_du] = 2.0 * H_du
@@ -1316,6 +1320,7 @@ class LinearMPC:
                 res.ok, res.status = False, "nan_solution"
 
             if res.ok:
+                assert res.x is not None  # checked above
                 z = res.x
                 dU = z[: self._n_du].reshape(self._Hc, self._nu)
                 U = up + np.cumsum(dU, axis=0)

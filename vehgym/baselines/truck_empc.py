@@ -75,6 +75,7 @@ def parametric_qp(ctrl: TruckMPC) -> AffineQP:
     def qp_of_theta(theta):
         a = _unpack(theta, nu, Hp)
         r = np.column_stack([a["y_ref"], np.zeros(Hp), np.zeros(Hp)])
+        assert ctrl.mpc is not None, "parametric_qp needs a bound (reset) TruckMPC"
         q = ctrl.mpc.condensed_qp(
             a["x"], a["u_prev"], r, a["delta_f"][:, None], u_bounds=(a["u_min"], a["u_max"])
         )
@@ -105,6 +106,8 @@ def _collect_thetas(design: TruckMPCDesign, seeds: int, env_kwargs: dict) -> lis
             thetas.append(pack_theta(args))
             return super().solve_qp(args)
 
+    if design.v_design is None:
+        raise ValueError("an explicit law is built for one design speed: set design.v_design")
     v = design.v_design
     rng = np.random.default_rng(0)
     scenarios = [dataclasses.replace(TruckScenario(), v0=v)]
@@ -211,7 +214,9 @@ class TruckEMPC(TruckMPC):
         super().reset(env)
         if self.env.scenario is None:
             return
-        v = self.design.v_design
+        v_design = self.design.v_design
+        assert v_design is not None  # __init__ and the schedule above always fix it
+        v = v_design
         if self.law is None:
             if v not in self._laws:
                 path = self.law_path or law_path_for(v)
@@ -230,6 +235,7 @@ class TruckEMPC(TruckMPC):
 
     def solve_qp(self, args: dict[str, np.ndarray]) -> np.ndarray:
         theta = pack_theta(args)
+        assert self.law is not None, "reset(env) loads the law"
         du, j = self.law.evaluate(theta)
         self.regions.append(j)
         if j < 0:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any, Literal
 
 import numpy as np
 
@@ -53,7 +54,7 @@ class TruckMPCDesign:
     brake_gate: float = 0.8
     slack_l1: float = 1e4
     slack_l2: float = 1e2
-    backend: str = "daqp"
+    backend: Literal["osqp", "daqp"] = "daqp"
     braking: bool = True
     v_design: float | None = None  # model speed, m/s; None: the scenario's speed at each reset
     preview: bool = True  # False: Y_ref and δ_f held at their current values (MATLAB's
@@ -68,7 +69,7 @@ class TruckMPC(Controller):
         self.design = design or TruckMPCDesign()
         self.name = name
         self.mpc: LinearMPC | None = None
-        self._key = None
+        self._key: tuple[Any, ...] | None = None
 
     # ------------------------------------------------------------------ set-up
     def _build(self, env) -> None:
@@ -195,6 +196,7 @@ class TruckMPC(Controller):
         """Implicit MPC: first move u0 of the QP for ``args`` (solver status in ``last_solution``)."""
         Hp = self.design.Hp
         r = np.column_stack([args["y_ref"], np.zeros(Hp), np.zeros(Hp)])
+        assert self.mpc is not None, "reset(env) builds the MPC"
         sol = self.mpc.solve(
             args["x"],
             args["u_prev"],

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -236,9 +237,9 @@ class OnOffABS(_SlipController):
 
     def reset(self, env) -> None:
         super().reset(env)
-        self._T = None
+        self._T: np.ndarray | None = None
         self._first = np.ones(self._nw, bool)
-        self._lam_prev = None
+        self._lam_prev: np.ndarray | None = None
 
     def act(self, obs):
         g = self.gains
@@ -320,7 +321,7 @@ class SlipMPCConfig:
     slip_max: float = 0.3
     disturbance_filter: float = 0.5  # weight of the newest one-step prediction error
     friction: str = "measured"  # "measured": μ = −accel/g, slope 0; "nominal": μ_n(λ0), μ_n'(λ0)
-    backend: str = "daqp"
+    backend: Literal["osqp", "daqp"] = "daqp"
 
 
 class SlipMPCController(_SlipController):
@@ -368,7 +369,7 @@ class SlipMPCController(_SlipController):
         # one (with the lag compensator) moves roughly linearly: mean of old and new.
         self._w_new = 1.0 if act.is_ideal else 0.5
         self._delta = np.zeros(self._nw)
-        self._pred = None
+        self._pred: np.ndarray | None = None
         self._n_fallback = 0
         self._n_solves = 0
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 __all__ = ["PygameWindow"]
@@ -18,8 +20,8 @@ class PygameWindow:
         self._pg = pygame_module
         self.caption = caption
         self.fps = int(fps)
-        self._window = None
-        self._clock = None
+        self._window: Any = None  # pygame Surface once opened
+        self._clock: Any = None
         self.closed_by_user = False
 
     def show(self, frame: np.ndarray) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
 
@@ -15,8 +17,11 @@ class RenderMixin:
     window; the renderer is created on first use and closed by :meth:`close`.
     """
 
-    _renderer = None
+    _renderer: Any = None
     ENV_ID = "vehgym env"
+    # provided by the env class this is mixed into
+    render_mode: str | None
+    scenario: Any
 
     def _make_renderer(self):  # pragma: no cover - abstract
         raise NotImplementedError

@@ -274,16 +274,22 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
 
         Keys: ``t`` (s), ``y_ref`` (m), ``delta_f`` (rad), ``disturbance`` ((steps+1, 4)).
         """
+        sc = self._active_scenario()
         t = (self._k + np.arange(steps + 1)) * self.dt
         return {
             "t": t,
-            "y_ref": self.scenario.y_ref(t),
-            "delta_f": self.scenario.delta_f(t),
-            "disturbance": self.scenario.disturbance(t, self._true_params),
+            "y_ref": sc.y_ref(t),
+            "delta_f": sc.delta_f(t),
+            "disturbance": sc.disturbance(t, self._true_params),
         }
 
+    def _active_scenario(self) -> TruckScenario:
+        if self.scenario is None:
+            raise RuntimeError("TruckRollover-v0: call reset() first")
+        return self.scenario
+
     def _sample_params(self) -> TruckParams:
-        p = self.base_params.replace(mu=self.scenario.mu)
+        p = self.base_params.replace(mu=self._active_scenario().mu)
         eps = self.param_randomization
         if eps > 0:
             scale = self.np_random.uniform(1 - eps, 1 + eps, size=len(_RANDOMIZED))
@@ -295,10 +301,11 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
     def _precompute_signals(self) -> None:
         n = self.max_steps + self.preview_stride * self.preview_points + 2
         t = np.arange(n) * self.dt
+        sc = self._active_scenario()
         self._t_grid = t
-        self._yref_grid = self.scenario.y_ref(t)
-        self._df_grid = self.scenario.delta_f(t)
-        self._d_grid = np.ascontiguousarray(self.scenario.disturbance(t, self._true_params))
+        self._yref_grid = sc.y_ref(t)
+        self._df_grid = sc.delta_f(t)
+        self._d_grid = np.ascontiguousarray(sc.disturbance(t, self._true_params))
 
     def _update_aux(self) -> None:
         tm._deriv_batch(

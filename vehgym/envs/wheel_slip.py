@@ -209,7 +209,7 @@ class WheelSlipModel:
     six entries) that changes along the track (scenario), so it is not a model attribute.
     """
 
-    disturbance_names = ("c1", "c2", "c3")
+    disturbance_names: tuple[str, ...] = ("c1", "c2", "c3")
 
     def __init__(
         self,
@@ -226,6 +226,8 @@ class WheelSlipModel:
         self.nominal_surface = nominal_surface
         self.dt = float(dt)
         self.n_substeps = int(n_substeps)
+        self.state_names: tuple[str, ...]
+        self.input_names: tuple[str, ...]
         if kind == "half-car":
             self.state_names = wsm.HC_STATE_NAMES
             self.input_names = ("T_cmd_front", "T_cmd_rear")
@@ -418,7 +420,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
 
         self.render_mode = render_mode
         self.scenario_spec = scenario
-        self._overrides = {"surface": surface, "v0": v0, "target_slip": target_slip}
+        self._overrides: dict[str, Any] = {"surface": surface, "v0": v0, "target_slip": target_slip}
         self.model_kind = model
         self.n_wheels = 2 if half else 1
         self.wheel_suffixes = WHEEL_SUFFIXES[model]
@@ -447,6 +449,12 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         self._renderer = None
         self._x = np.zeros(6 if half else 4)
         self._k = 0
+        # per-episode state, set by reset()
+        self._pack_idx: tuple[int, ...] | None = None
+        self._lam: tuple[float, ...] = ()
+        self._prev_a: tuple[float, ...] = ()
+        self._accel = 0.0
+        self._drv = 0.0
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -483,12 +491,18 @@ class WheelSlipEnv(RenderMixin, gym.Env):
     def preview(self, steps: int) -> dict[str, np.ndarray]:
         """Scenario signals a controller may use at t_k..t_{k+steps}: ``t`` (s),
         ``driver_torque`` (N m) and ``target_slip`` (-).  The road is not previewed."""
+        sc = self._active_scenario()
         t = (self._k + np.arange(steps + 1)) * self.dt
         return {
             "t": t,
-            "driver_torque": self.scenario.driver_demand(t, self.torque_max),
-            "target_slip": np.full(t.shape, self.scenario.target_slip),
+            "driver_torque": sc.driver_demand(t, self.torque_max),
+            "target_slip": np.full(t.shape, sc.target_slip),
         }
+
+    def _active_scenario(self) -> WheelSlipScenario:
+        if self.scenario is None:
+            raise RuntimeError(f"{ENV_ID}: call reset() first")
+        return self.scenario
 
     # state accessors (quarter car: 1 wheel)
     def _wheel_speeds(self):
@@ -505,7 +519,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
     def _pack(self):
         """Packed kernel parameters for the road under the wheel(s) now (cached per surface)."""
         s = self._x[-1]
-        sc = self.scenario
+        sc = self._active_scenario()
         idx = tuple(sc.surface_index(s + off) for off in self._wheel_offsets)
         if idx != self._pack_idx:
             self._pack_idx = idx
@@ -524,7 +538,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
             *self._lam,
             *(T / Tm for T in self._torques()),
             *self._prev_a,
-            self.scenario.target_slip,
+            self._active_scenario().target_slip,
             self._drv / Tm,
             self._accel,
         ]
@@ -536,7 +550,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
     def _info(self, n_clipped: int = 0) -> dict[str, float]:
         x = self._x
         lam = self._lam
-        tgt = self.scenario.target_slip
+        tgt = self._active_scenario().target_slip
         worst = max(lam)  # the wheel closest to locking
         errs = [l - tgt for l in lam]
         err = max(errs, key=abs)
@@ -688,20 +702,21 @@ class WheelSlipEnv(RenderMixin, gym.Env):
 
     def _draw(self, renderer) -> np.ndarray:
         j = int(np.argmax(self._lam))  # draw the wheel closest to locking
+        sc = self._active_scenario()
         return renderer.render_frame(
             t=self.time,
             speed=float(self._x[0]),
             wheel_speed_linear=float(self._wheel_speeds()[j] * self._R_e),
             slip=float(self._lam[j]),
-            target_slip=float(self.scenario.target_slip),
+            target_slip=float(sc.target_slip),
             torque=float(self._torques()[j]),
             torque_cmd=float(self._cmd[j]),
             driver_torque=float(self._drv),
             torque_max=self.torque_max,
-            v0=float(self.scenario.v0),
+            v0=float(sc.v0),
             distance=float(self._x[-1]),
-            surfaces=self.scenario.surfaces,
-            switch_distances=self.scenario.switch_distances,
+            surfaces=sc.surfaces,
+            switch_distances=sc.switch_distances,
             surface_index=self._seg,
             ideal_distance=self._ideal,
             locked_distance=self._locked,

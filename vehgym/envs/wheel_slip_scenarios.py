@@ -34,6 +34,7 @@ import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -265,7 +266,7 @@ def make_scenario(
             )
         base = SCENARIOS[spec]
         sc = WheelSlipScenario.sample(rng) if base is None else base
-    changes = {}
+    changes: dict[str, Any] = {}
     if surface is not None:
         changes["surfaces"] = (surface_key(surface),)
         changes["switch_distances"] = ()

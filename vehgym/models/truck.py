@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numba
 import numpy as np
@@ -342,12 +343,12 @@ def rk4_batch(X, U, D, P, dt: float, max_substep: float = 1e-3) -> np.ndarray:
     return X
 
 
-def wind_force_moment(v_wind: float, params: TruckParams) -> tuple[float, float]:
+def wind_force_moment(v_wind: float | np.ndarray, params: TruckParams) -> tuple[Any, Any]:
     """Side-wind force (N) and yaw moment (N m) for wind speed ``v_wind`` (m/s), toward +y.
 
     F_w = ½ ρ C_y A v_w |v_w|, M_w = F_w e_w (spec §2.6 fallback; lateral and yaw only, §1).
     """
-    Fw = 0.5 * params.rho_air * params.C_side * params.A_side * v_wind * abs(v_wind)
+    Fw = 0.5 * params.rho_air * params.C_side * params.A_side * v_wind * np.abs(v_wind)
     return Fw, Fw * params.e_w
 
 

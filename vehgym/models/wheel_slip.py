@@ -82,6 +82,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
+from typing import Any
 
 import numba
 import numpy as np
@@ -163,14 +164,14 @@ def _check_number(
 class _Params:
     """Shared helpers for the frozen parameter dataclasses."""
 
-    def replace(self, **changes):
+    def replace(self, **changes: Any) -> Any:
         """A copy with ``changes`` applied (validated again)."""
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]  # subclasses are dataclasses
 
     @classmethod
     def field_docs(cls) -> dict[str, str]:
         """Provenance string of every field."""
-        return {f.name: f.metadata.get("doc", "") for f in fields(cls)}
+        return {f.name: f.metadata.get("doc", "") for f in fields(cls)}  # type: ignore[arg-type]
 
 
 # ------------------------------------------------------------------------------------------------

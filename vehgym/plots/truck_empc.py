@@ -92,17 +92,20 @@ def paper_figures(out_dir: Path) -> dict:
     import gymnasium as gym
 
     from ..baselines import make
-    from ..baselines.truck_empc import pack_theta
+    from ..baselines.truck_empc import TruckEMPC, pack_theta
+    from ..baselines.truck_mpc import TruckMPC
     from ..evaluation import rollout
 
     out_dir.mkdir(parents=True, exist_ok=True)
     env = gym.make("TruckRollover-v0")
     empc = make("empc", env)
+    assert isinstance(empc, TruckEMPC)
     rollout(env, empc, seed=0, policy_name="empc")
     regions = np.asarray(empc.regions)
     t_e = np.asarray(empc._times[:: empc._every]) * 1e3
     env_i = gym.make("TruckRollover-v0")
     mpc = make("mpc", env_i)
+    assert isinstance(mpc, TruckMPC)
     rollout(env_i, mpc, seed=0, policy_name="mpc")
     t_i = np.asarray(mpc._times[:: mpc._every]) * 1e3
     n = min(len(regions), len(t_e), len(t_i))
@@ -111,8 +114,9 @@ def paper_figures(out_dir: Path) -> dict:
     # section at the moment of the steer step's peak response (t = 2.5 s)
     obs, _ = env.reset(seed=0)
     empc.reset(env)
-    for _ in range(int(round(2.5 / env.unwrapped.dt))):
+    for _ in range(int(round(2.5 / empc.env.dt))):
         obs, *_ = env.step(empc.predict(obs)[0])
+    assert empc.law is not None
     stats = figure7_partition(
         empc.law, pack_theta(empc.qp_arguments(obs)), out_dir / "fig7_partition.png", n=60
     )

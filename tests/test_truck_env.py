@@ -97,7 +97,7 @@ def test_action_map_documented_limits():
     "kwargs,match",
     [
         ({"params": {"m": -5.0}}, "m must be > 0"),
-        ({"params": {"mu": 0.0}}, "mu must be > 0"),
+        ({"nominal_params": {"mu": 0.0}}, "mu must be > 0"),
         ({"params": {"mass": 1.0}}, "unknown argument"),
         ({"dt": 0.0}, "dt must be"),
         ({"scenario": "moon"}, "unknown scenario"),

@@ -303,7 +303,7 @@ def test_model_object():
         ({"actuator": "magic"}, "unknown actuator"),
         ({"params": {"mass": 1.0}}, "unknown argument"),
         ({"params": {"m_c": -1.0}}, "m_c"),
-        ({"model": "half-car", "params": {"h": 3.0}}, "lifts off"),
+        ({"model": "half-car", "params": {"h": 1.0}}, "lifts off|too high"),
         ({"model": "half-car", "params": {"m_c": 1.0}}, "unknown argument"),
         ({"dt": 0.0}, "dt"),
         ({"n_substeps": 0}, "n_substeps"),

@@ -8,9 +8,17 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from .base import Controller, Policy, ZeroController
+from .base import Controller, Policy, ZeroController, env_id_of, unwrap_env
 
-__all__ = ["Controller", "Policy", "ZeroController", "make", "available", "register_controller"]
+__all__ = [
+    "Controller",
+    "Policy",
+    "ZeroController",
+    "make",
+    "available",
+    "register_controller",
+    "env_id_of",
+]
 
 _REGISTRY: dict[str, dict[str, Callable[[], Controller]]] = {}
 
@@ -27,11 +35,25 @@ def available(env_id: str) -> list[str]:
 
 
 def make(name: str, env: Any) -> Controller:
-    """Build controller ``name`` for ``env`` (an env instance or an env id) and bind it with reset."""
+    """Build controller ``name`` for ``env`` (an env instance or a registered env id).
+
+    With an env instance the controller is bound with ``reset(env)`` (so call it after
+    ``env.reset()``); with an id it is returned unbound.  The id of an env built without
+    ``gym.make`` comes from its class (:func:`~vehgym.baselines.base.env_id_of`).  Unknown names,
+    ids or non-env arguments raise ``ValueError`` listing what is valid.
+    """
     _load_builtin()
-    env_id = env if isinstance(env, str) else env.unwrapped.spec.id if env.unwrapped.spec else None
-    table = _REGISTRY.get(env_id or "", {})
-    if name not in table:
+    if isinstance(env, str):
+        env_id: str | None = env
+    else:
+        env_id = env_id_of(unwrap_env(env, f"vehgym.baselines.make({name!r}, env)"))
+    if env_id not in _REGISTRY:
+        raise ValueError(
+            f"vehgym.baselines.make: no controllers for env id {env_id!r}; "
+            f"env ids with controllers: {sorted(_REGISTRY)}"
+        )
+    table = _REGISTRY[env_id]
+    if not isinstance(name, str) or name not in table:
         raise ValueError(f"unknown controller {name!r} for {env_id}; available: {sorted(table)}")
     ctrl = table[name]()
     if not isinstance(env, str):

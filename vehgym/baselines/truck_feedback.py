@@ -44,6 +44,7 @@ class TruckFeedbackController(Controller):
     """Cascaded course / yaw-rate / rear-steer feedback with yaw-gated differential braking."""
 
     name = "feedback"
+    env_ids = ("TruckRollover-v0",)
 
     def __init__(self, gains: TruckFeedbackGains | None = None) -> None:
         super().__init__()

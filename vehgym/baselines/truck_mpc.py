@@ -64,6 +64,9 @@ class TruckMPCDesign:
 class TruckMPC(Controller):
     """Implicit linear MPC with preview; ``design.braking`` selects ARS + DBC or ARS only."""
 
+    env_ids = ("TruckRollover-v0",)
+    needs_reset_env = True  # the prediction model is built at the scenario's speed
+
     def __init__(self, design: TruckMPCDesign | None = None, name: str = "mpc") -> None:
         super().__init__()
         self.design = design or TruckMPCDesign()

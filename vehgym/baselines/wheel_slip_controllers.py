@@ -70,6 +70,7 @@ class _SlipController(Controller):
     """
 
     compensate_actuator = True
+    env_ids = (ENV_ID,)
 
     def reset(self, env) -> None:
         super().reset(env)

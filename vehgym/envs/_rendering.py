@@ -14,7 +14,8 @@ class RenderMixin:
     """Gymnasium rendering around ``_make_renderer()`` and ``_draw(renderer) -> frame``.
 
     ``render_mode="rgb_array"`` returns the frame, ``"human"`` shows it in the shared pygame
-    window; the renderer is created on first use and closed by :meth:`close`.
+    window; the renderer is created on first use and closed by :meth:`close`.  The renderer
+    is left out of the pickled state, so an env can be pickled or deep-copied after rendering.
     """
 
     _renderer: Any = None
@@ -44,6 +45,13 @@ class RenderMixin:
             self._renderer.show(frame)
             return None
         return frame
+
+    def __getstate__(self) -> dict:
+        """Pickle / deepcopy without the renderer (it holds pygame modules and surfaces); a copy
+        creates its own on its first ``render()``."""
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
 
     def close(self):
         if self._renderer is not None:

@@ -164,7 +164,13 @@ class TruckRenderer:
 
         gap = 16 * k
         cols = [8 * k]
-        templates = (("t = 88.88 s", "LTR = +8.88"), ("v = 88.88 m/s",), ("a_y = +8.88 m/s\u00b2",))
+        # Widest value each column can show (t up to 600 s, |a_y| up to 30 m/s^2), so a long
+        # number never runs into the next column.
+        templates = (
+            ("t = 888.88 s", "LTR = +8.88"),
+            ("v = 88.88 m/s",),
+            ("a_y = +88.88 m/s\u00b2",),
+        )
         for tmpls in templates:
             cols.append(cols[-1] + max(self._font.size(tm)[0] for tm in tmpls) + gap)
         self._header_cols = [int(c) for c in cols]
@@ -181,9 +187,19 @@ class TruckRenderer:
         self._last_t = -math.inf
 
     def render_frame(
-        self, x: np.ndarray, aux: dict, path: np.ndarray, t: float, action: np.ndarray
+        self,
+        x: np.ndarray,
+        aux: dict,
+        path: np.ndarray,
+        t: float,
+        action: np.ndarray,
+        history=None,
     ) -> np.ndarray:
-        """Draw one frame and return it as an ``(height, width, 3)`` ``uint8`` RGB array."""
+        """Draw one frame and return it as an ``(height, width, 3)`` ``uint8`` RGB array.
+
+        ``history``: (t, LTR, r / r_lim) samples for the history strip, recorded by the env at
+        every step; without it the strip shows the frames rendered so far.
+        """
         x = np.nan_to_num(np.asarray(x, dtype=float).ravel(), nan=0.0, posinf=0.0, neginf=0.0)
         if x.size < 12:
             raise ValueError(f"state x must have 12 entries, got {x.size}")
@@ -195,6 +211,8 @@ class TruckRenderer:
             act[: min(3, a.size)] = a[:3]
         st = self._state(x, aux, t, act)
         self._update_history(st)
+        if history is not None:
+            self._hist = deque(history, maxlen=self._hist.maxlen)
 
         surf = self._surface
         surf.fill(_BG)

@@ -94,6 +94,7 @@ max_lateral_error=30.0, max_substep=1e-3, render_mode=None)``
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import Any
 
 import gymnasium as gym
@@ -103,7 +104,19 @@ from gymnasium import spaces
 from ..models import truck as tm
 from ..models.truck_params import TruckParams
 from ._rendering import RenderMixin
-from ._validation import check_action, coerce_dataclass, reject_unknown_kwargs, require
+from ._validation import (
+    Bound,
+    bounds_table,
+    check_action,
+    check_bounds,
+    check_choice,
+    check_int,
+    check_number,
+    coerce_dataclass,
+    episode_steps,
+    reject_unknown_kwargs,
+    require,
+)
 from .truck_cost import TruckCostWeights
 from .truck_scenarios import TruckScenario, make_scenario
 
@@ -127,6 +140,46 @@ _BASE_OBS = (
     ("prev_brake_rr", -1.0, 1.0),
 )
 _RANDOMIZED = ("m_s", "h", "I_xx", "k_phi", "C_f", "C_r")
+
+#: Documented physical range of each truck parameter an override may set (``params`` /
+#: ``nominal_params``), checked at construction together with TruckParams' own consistency
+#: checks (mass sum, static roll stability).  The ranges span light to heavy single-unit trucks
+#: and keep the 1 ms RK4 sub-step stable (benchmarks/fuzz_envs.py draws inside them).
+PARAM_BOUNDS: dict[str, Bound] = {
+    "m": Bound(3000.0, 40000.0, "kg", "light truck to a 40 t gross vehicle"),
+    "m_s": Bound(2000.0, 38000.0, "kg", "sprung mass, below m"),
+    "m_uf": Bound(200.0, 3000.0, "kg", "front axle unsprung mass"),
+    "m_ur": Bound(200.0, 4000.0, "kg", "rear axle unsprung mass"),
+    "h": Bound(0.3, 2.5, "m", "sprung CG above the roll axis"),
+    "h_u": Bound(0.2, 1.2, "m", "unsprung CG / roll centre height"),
+    "I_xx": Bound(2e3, 2e5, "kg m^2", "sprung roll inertia"),
+    "I_xz": Bound(-2e4, 2e4, "kg m^2", "roll-yaw product of inertia"),
+    "I_zz": Bound(5e3, 5e5, "kg m^2", "yaw inertia"),
+    "l_f": Bound(0.8, 6.0, "m", "CG to front axle"),
+    "l_r": Bound(0.8, 6.0, "m", "CG to rear axle"),
+    "t_w": Bound(1.5, 2.55, "m", "track width (2.55 m is the legal vehicle width in the EU)"),
+    "k_phi": Bound(1e5, 1e7, "N m/rad", "total roll stiffness (must also exceed m_s g h)"),
+    "b_phi": Bound(1e4, 2e6, "N m s/rad", "total roll damping"),
+    "C_f": Bound(1e5, 3e6, "N/rad", "front axle cornering stiffness"),
+    "C_r": Bound(1e5, 3e6, "N/rad", "rear axle cornering stiffness"),
+    "E_y": Bound(-2.0, 0.5, "-", "Magic Formula curvature (E < 1; spec §2.5 uses 0)"),
+    "E_x": Bound(-2.0, 0.5, "-", "Magic Formula curvature (E < 1)"),
+    "kx_per_load": Bound(5.0, 20.0, "-", "slip stiffness per load (PAC2002 truck tire: 14.8)"),
+    "mu": Bound(0.1, 1.2, "-", "road adhesion the model assumes (the plant's is the scenario's)"),
+    "r_w": Bound(0.35, 0.6, "m", "truck wheel rolling radius (22.5 in rims: ~0.5 m)"),
+    "J_w": Bound(
+        5.0, 40.0, "kg m^2", "wheel + brake spin inertia; below 5 the 1 ms RK4 is unstable"
+    ),
+    "b_w": Bound(0.0, 50.0, "N m s", "wheel viscous friction"),
+    "brake_omega_eps": Bound(1.0, 10.0, "rad/s", "brake fade speed (numerical)"),
+    "speed_hold_gain": Bound(0.0, 5.0, "1/s", "driver speed holding"),
+    "rho_air": Bound(0.0, 1.5, "kg/m^3", "air density (sea level 1.225)"),
+    "C_side": Bound(0.0, 2.0, "-", "side-force coefficient"),
+    "A_side": Bound(0.0, 40.0, "m^2", "lateral projected area"),
+    "e_w": Bound(-3.0, 3.0, "m", "aerodynamic centre ahead of the CG"),
+    "g": Bound(9.7, 9.9, "m/s^2", "gravity on the Earth's surface"),
+    "v_min": Bound(0.5, 2.0, "m/s", "speed floor of the slip denominators"),
+}
 _AUX = {name: i for i, name in enumerate(tm.AUX_NAMES)}
 
 
@@ -176,54 +229,53 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
             render_mode is None or render_mode in self.metadata["render_modes"],
             f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}",
         )
-        require(
-            ENV_ID,
-            isinstance(dt, (int, float)) and 0.001 <= dt <= 0.2,
-            f"dt must be in [0.001, 0.2] s, got {dt!r}",
+        # Numbers: type, then finiteness, then range, each named (docs/bad-input.md).
+        dt = check_number(ENV_ID, "dt", dt, 0.001, 0.2, unit="s")
+        preview_points = check_int(ENV_ID, "preview_points", preview_points, 1, 50)
+        preview_horizon = check_number(
+            ENV_ID, "preview_horizon", preview_horizon, 0.0, 5.0, unit="s", low_open=True
         )
-        require(
-            ENV_ID,
-            isinstance(preview_points, int) and 1 <= preview_points <= 50,
-            f"preview_points must be an int in [1, 50], got {preview_points!r}",
+        delta_r_max_deg = check_number(
+            ENV_ID, "delta_r_max_deg", delta_r_max_deg, 0.0, 30.0, unit="deg", low_open=True
         )
-        require(
-            ENV_ID,
-            0 < preview_horizon <= 5,
-            f"preview_horizon must be in (0, 5] s, got {preview_horizon!r}",
+        brake_torque_max = check_number(
+            ENV_ID, "brake_torque_max", brake_torque_max, 0.0, 1e5, unit="N m"
         )
-        require(
-            ENV_ID,
-            0 < delta_r_max_deg <= 30,
-            f"delta_r_max_deg must be in (0, 30], got {delta_r_max_deg!r}",
+        param_randomization = check_number(
+            ENV_ID, "param_randomization", param_randomization, 0.0, 0.5, high_open=True
         )
-        require(
-            ENV_ID,
-            0 <= brake_torque_max <= 1e5,
-            f"brake_torque_max must be in [0, 1e5] N m, got {brake_torque_max!r}",
+        rollover_lift_time = check_number(
+            ENV_ID, "rollover_lift_time", rollover_lift_time, 0.0, 15.0, unit="s"
         )
-        require(
-            ENV_ID,
-            0 <= param_randomization < 0.5,
-            f"param_randomization must be in [0, 0.5), got {param_randomization!r}",
+        max_lateral_error = check_number(
+            ENV_ID, "max_lateral_error", max_lateral_error, 0.0, 100.0, unit="m", low_open=True
         )
-        require(
-            ENV_ID,
-            rollover_lift_time >= 0,
-            f"rollover_lift_time must be >= 0 s, got {rollover_lift_time!r}",
-        )
-        require(
-            ENV_ID,
-            max_lateral_error > 0,
-            f"max_lateral_error must be > 0 m, got {max_lateral_error!r}",
-        )
-        if isinstance(scenario, str) and scenario not in ("paper", "benign", "random"):
+        # 1 ms is the sub-step proved against Radau (tests/test_truck_physics.py); RK4 on the
+        # wheel-spin modes needs <= 1 ms, and below 0.1 ms a step only costs time (10x at 0.1 ms).
+        max_substep = check_number(ENV_ID, "max_substep", max_substep, 1e-4, 1e-3, unit="s")
+        if isinstance(scenario, str):
+            check_choice(ENV_ID, "scenario", scenario, ["paper", "benign", "random"])
+        elif not isinstance(scenario, TruckScenario):
             raise ValueError(
-                f"{ENV_ID}: unknown scenario {scenario!r}; valid: ['benign', 'paper', 'random'] or a TruckScenario"
+                f"{ENV_ID}: scenario must be 'paper', 'benign', 'random' or a TruckScenario, "
+                f"got {type(scenario).__name__}"
+            )
+        # The true road adhesion is a property of the scenario (TruckScenario.mu; "random" draws
+        # it), so a params override of mu would never reach the plant: refuse it (issue 8 item 1).
+        if (isinstance(params, dict) and "mu" in params) or (
+            isinstance(params, TruckParams) and params.mu != TruckParams().mu
+        ):
+            raise ValueError(
+                f"{ENV_ID}: params.mu is not used: the plant's road adhesion comes from the "
+                "scenario (TruckScenario.mu, e.g. scenario=TruckScenario(mu=0.3)); to make the "
+                "controllers assume another mu, pass nominal_params={'mu': ...}"
             )
         base_true = coerce_dataclass(ENV_ID, params, TruckParams, TruckParams(), "params")
         base_nominal = coerce_dataclass(
             ENV_ID, nominal_params, TruckParams, base_true, "nominal_params"
         )
+        check_bounds(f"{ENV_ID} params", base_true, PARAM_BOUNDS)
+        check_bounds(f"{ENV_ID} nominal_params", base_nominal, PARAM_BOUNDS)
         self.cost = coerce_dataclass(ENV_ID, cost, TruckCostWeights, TruckCostWeights(), "cost")
 
         self.render_mode = render_mode
@@ -250,6 +302,8 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
 
         self.scenario: TruckScenario | None = None
         self._renderer = None
+        self._history: deque = deque(maxlen=2000)  # (t, LTR, r / r_lim) for the render strip
+        self._done = False
         self._x = np.zeros((1, tm.N_STATES))
         self._u = np.zeros((1, 3))
         self._aux = np.zeros((1, tm.N_AUX))
@@ -257,8 +311,8 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
     # ------------------------------------------------------------------ helpers
     @property
     def max_steps(self) -> int:
-        """Steps in the scenario's horizon (15 s / dt for the paper)."""
-        return int(round(self.scenario.duration / self.dt)) if self.scenario else 0
+        """Steps in the scenario's horizon (15 s / dt for the paper); the env truncates there."""
+        return self._max_steps if self.scenario else 0
 
     @property
     def state(self) -> np.ndarray:
@@ -390,6 +444,7 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
             )
         spec = options.get("scenario", self.scenario_spec) if options else self.scenario_spec
         self.scenario = make_scenario(spec, self.np_random)
+        self._max_steps = episode_steps(f"{ENV_ID} scenario", self.scenario.duration, self.dt)
         self._true_params = self._sample_params()
         self.model.set_true(self._true_params)
         self._P = np.ascontiguousarray(self._true_params.to_array()[None, :])
@@ -403,8 +458,10 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         self._lift_time = 0.0
         self._clipped_total = 0
         self._last_cost = 0.0
+        self._done = False
         self._update_aux()
         obs = self._obs()
+        self._record_history()
         if self.render_mode == "human":
             self.render()
         return obs, self._info()
@@ -412,6 +469,11 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
     def step(self, action):
         if self.scenario is None:
             raise RuntimeError(f"{ENV_ID}: call reset() before step()")
+        if self._done:
+            raise RuntimeError(
+                f"{ENV_ID}: the episode has ended (terminated or truncated at the scenario's end, "
+                f"t = {self.time:.2f} s); call reset()"
+            )
         a, n_clipped = check_action(ENV_ID, action, (3,))
         self._clipped_total += n_clipped
         brake = np.maximum(a[1:], 0.0)
@@ -460,13 +522,34 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         if terminated:
             remaining = max(self.max_steps - self._k, 0)
             reward -= self.cost.max_step_penalty * remaining
+        # The env ends the episode at the scenario's end itself (it has precomputed the signals
+        # up to there), with or without a TimeLimit wrapper.
+        truncated = not terminated and self._k >= self._max_steps
+        self._done = terminated or truncated
         info = self._info(n_clipped)
         info["rollover"] = float(rollover)
         info["road_departure"] = float(departure)
         info["stalled"] = float(stalled)
+        self._record_history()
         if self.render_mode == "human":
             self.render()
-        return obs, float(reward), terminated, False, info
+        return obs, float(reward), terminated, truncated, info
+
+    def _record_history(self) -> None:
+        """Append (t, LTR, ψ̇ / ψ̇_lim) to the history strip the renderer draws (every step, so
+        the strip is complete however often ``render()`` is called)."""
+        if self.render_mode is None:
+            return
+        if self._k == 0:
+            self._history.clear()
+        r_lim = self._true_params.yaw_rate_limit(self._x[0, 0])
+        self._history.append(
+            (
+                self.time,
+                float(np.clip(self._aux[0, _AUX["ltr_force"]], -1.0, 1.0)),
+                float(self._x[0, 5] / r_lim) if r_lim > 0 else 0.0,
+            )
+        )
 
     def _make_renderer(self):
         from .truck_render import TruckRenderer
@@ -483,7 +566,9 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         # Reference drawn at the positions the truck would have at constant speed.
         X_path = x[2] + (self._t_grid[lo:hi] - self.time) * max(x[0], 1.0)
         path = np.stack([X_path, self._yref_grid[lo:hi]], axis=1)
-        return renderer.render_frame(x, aux, path, self.time, self._u[0].copy())
+        return renderer.render_frame(
+            x, aux, path, self.time, self._u[0].copy(), history=self._history
+        )
 
 
 _VALID_KWARGS = (
@@ -501,4 +586,14 @@ _VALID_KWARGS = (
     "rollover_lift_time",
     "max_lateral_error",
     "max_substep",
+)
+
+
+__doc__ = (
+    (__doc__ or "")
+    + "\n## Parameter ranges\n\nOverrides in ``params`` / ``nominal_params`` must lie in "
+    + "(:data:`PARAM_BOUNDS`; ``params`` cannot set ``mu``: the plant's road comes from the "
+    + "scenario):\n\n"
+    + bounds_table(PARAM_BOUNDS)
+    + "\n"
 )

@@ -14,7 +14,6 @@ driver steer step from 2 s (A16), 15 s.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -22,8 +21,45 @@ import numpy as np
 
 from ..models.truck import wind_force_moment
 from ..models.truck_params import TruckParams
+from ._validation import Bound, bounds_table, check_bounds
 
-__all__ = ["TruckScenario", "SCENARIOS", "make_scenario"]
+__all__ = ["TruckScenario", "SCENARIOS", "SCENARIO_BOUNDS", "make_scenario"]
+
+#: Documented physical range of every :class:`TruckScenario` field (checked at construction).
+SCENARIO_BOUNDS: dict[str, Bound] = {
+    "v0": Bound(
+        2.0,
+        35.0,
+        "m/s",
+        "above the 2 m/s stall termination; 35 m/s (126 km/h) is above a heavy truck's top speed "
+        "and keeps v_x inside its observation bound (40 m/s)",
+        low_open=True,
+    ),
+    "mu": Bound(0.1, 1.2, "-", "ice (~0.1) to dry asphalt with truck tires (~1.0, spec §2.4)"),
+    "lane_offset": Bound(
+        -20.0, 20.0, "m", "a lane change of up to ~5 lanes; below the 30 m road-departure limit"
+    ),
+    "lane_change_time": Bound(0.0, None, "s", "onset time, within the duration"),
+    "lane_change_ramp": Bound(0.0, 20.0, "s", "0 is the paper's step (A15)"),
+    "wind_speed": Bound(
+        -40.0,
+        40.0,
+        "m/s",
+        "side wind up to hurricane force (33 m/s) with margin; 40 m/s gives 20 kN, 14 % of the "
+        "truck's weight (spec §2.6 fallback aerodynamics)",
+    ),
+    "wind_onset": Bound(0.0, None, "s", "onset time, within the duration"),
+    "steer_deg": Bound(-30.0, 30.0, "deg", "driver front steer step; the obs bound is 0.6 rad"),
+    "steer_onset": Bound(0.0, None, "s", "onset time, within the duration"),
+    "steer_ramp": Bound(0.0, 20.0, "s", "0 is the paper's step (A16)"),
+    "duration": Bound(
+        0.0,
+        600.0,
+        "s",
+        "the env precomputes the scenario's signals at reset; 10 min covers any manoeuvre",
+        low_open=True,
+    ),
+}
 
 
 @dataclass(frozen=True)
@@ -32,6 +68,8 @@ class TruckScenario:
 
     All times in s, speeds in m/s, angles in degrees for the *_deg fields, positions in m.
     Steps are smoothed over ``ramp`` seconds with a cosine blend (0: a true step, as the paper).
+    Every field is checked for type, finiteness and its physical range (:data:`SCENARIO_BOUNDS`,
+    ``ValueError`` naming the field); onset times must lie within ``duration``.
     """
 
     name: str = "paper"
@@ -48,29 +86,16 @@ class TruckScenario:
     duration: float = 15.0
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if f.name != "name" and not (isinstance(v, (int, float)) and math.isfinite(v)):
-                raise ValueError(f"TruckScenario.{f.name} must be a finite number, got {v!r}")
-        if self.v0 <= 2.0:
-            raise ValueError(f"scenario speed v0 must exceed 2 m/s, got {self.v0}")
-        if not 0.0 < self.mu <= 1.5:
-            raise ValueError(f"road adhesion mu must be in (0, 1.5], got {self.mu}")
-        if self.duration <= 0:
-            raise ValueError(f"duration must be > 0 s, got {self.duration}")
-        if (
-            min(
-                self.lane_change_ramp,
-                self.steer_ramp,
-                self.lane_change_time,
-                self.wind_onset,
-                self.steer_onset,
-            )
-            < 0
-        ):
-            raise ValueError("times and ramps must be >= 0")
-        if abs(self.steer_deg) > 30:
-            raise ValueError(f"|steer_deg| must be <= 30 deg, got {self.steer_deg}")
+        if not isinstance(self.name, str):
+            raise ValueError(f"TruckScenario: name must be a str, got {self.name!r}")
+        # Type, finiteness and documented physical range of every field (SCENARIO_BOUNDS).
+        check_bounds("TruckScenario", self, SCENARIO_BOUNDS)
+        for f in ("lane_change_time", "wind_onset", "steer_onset"):
+            if getattr(self, f) > self.duration:
+                raise ValueError(
+                    f"TruckScenario: {f} ({getattr(self, f)} s) must not exceed duration "
+                    f"({self.duration} s)"
+                )
 
     # ---------------------------------------------------------------- signals (vectorized)
     @staticmethod
@@ -153,3 +178,12 @@ def make_scenario(name: str | TruckScenario, rng: np.random.Generator) -> TruckS
         )
     sc = SCENARIOS[name]
     return TruckScenario.sample(rng) if sc is None else sc
+
+
+__doc__ = (
+    (__doc__ or "")
+    + "\nField ranges of :class:`TruckScenario` (:data:`SCENARIO_BOUNDS`, checked at "
+    + "construction):\n\n"
+    + bounds_table(SCENARIO_BOUNDS)
+    + "\n"
+)

@@ -152,7 +152,18 @@ from ..models.burckhardt import BurckhardtParams
 from ..models.jacobian import central_jacobians
 from ..models.wheel_slip import BrakeActuatorParams, HalfCarParams, QuarterCarParams
 from ._rendering import RenderMixin
-from ._validation import check_action, coerce_dataclass, reject_unknown_kwargs, require
+from ._validation import (
+    Bound,
+    bounds_table,
+    check_action,
+    check_bounds,
+    check_int,
+    check_number,
+    coerce_dataclass,
+    episode_steps,
+    reject_unknown_kwargs,
+    require,
+)
 from .wheel_slip_scenarios import WheelSlipScenario, make_scenario, surface_key, surface_params
 
 __all__ = [
@@ -290,12 +301,71 @@ class WheelSlipModel:
         return central_jacobians(fx, x, u, dvec, eps)
 
 
-def _is_real(v) -> bool:
-    return (
-        isinstance(v, (int, float, np.integer, np.floating))
-        and not isinstance(v, bool)
-        and math.isfinite(v)
-    )
+#: Documented physical ranges of the parameter overrides (``params`` / ``nominal_params``),
+#: checked at construction.  Passenger-car corners (spec §4.1: a 747 kg car) up to a heavy SUV.
+QUARTER_CAR_PARAM_BOUNDS: dict[str, Bound] = {
+    "m_c": Bound(50.0, 800.0, "kg", "corner mass: a quarter of a 200 kg to 3.2 t vehicle"),
+    "g": Bound(9.7, 9.9, "m/s^2", "gravity on the Earth's surface"),
+    "R_e": Bound(0.15, 0.5, "m", "effective wheel radius (passenger-car wheels ~0.3 m)"),
+    "I_w": Bound(0.3, 10.0, "kg m^2", "wheel spin inertia (spec §4.1: 2.1)"),
+    "u_guard": Bound(0.2, 2.0, "m/s", "slip denominator floor (numerical)"),
+}
+HALF_CAR_PARAM_BOUNDS: dict[str, Bound] = {
+    "m": Bound(200.0, 3200.0, "kg", "vehicle mass (spec §4.1: 747 kg)"),
+    "a": Bound(0.3, 3.0, "m", "CG to front axle"),
+    "b": Bound(0.3, 3.0, "m", "CG to rear axle"),
+    "h": Bound(0.0, 1.5, "m", "CG height (both wheels must stay loaded: checked per surface)"),
+    "g": Bound(9.7, 9.9, "m/s^2", "gravity on the Earth's surface"),
+    "R_e": Bound(0.15, 0.5, "m", "effective wheel radius"),
+    "I_wf": Bound(0.3, 10.0, "kg m^2", "front wheel spin inertia"),
+    "I_wr": Bound(0.3, 10.0, "kg m^2", "rear wheel spin inertia"),
+    "u_guard": Bound(0.2, 2.0, "m/s", "slip denominator floor (numerical)"),
+}
+ACTUATOR_BOUNDS: dict[str, Bound] = {
+    "tau": Bound(0.0, 0.2, "s", "brake lag (hydraulic: 10-30 ms)"),
+    "rate_max": Bound(100.0, None, "N m/s", "torque rate limit; inf disables it", allow_inf=True),
+    "torque_max": Bound(100.0, 10000.0, "N m", "brake torque saturation (spec §8.1: 3000)"),
+}
+#: RK4's stability interval on the negative real axis is about [-2.785, 0]: the sub-step h
+#: must keep h * |fastest slip pole| below this (with a margin).
+_RK4_STABLE = 2.5
+
+
+def _fastest_slip_pole(params, half: bool) -> float:
+    """Largest stable-side |pole| (1/s) of the slip dynamics over every Table 2.1 surface, at
+    the slip guard speed u_guard (the slowest speed the slip denominator sees, so the fastest
+    pole) and the largest wheel load (half car: the whole half-car weight on one wheel)."""
+    from ..models.burckhardt import SURFACES
+
+    lam = np.linspace(0.0, 1.0, 401)
+    if half:
+        corners = [
+            QuarterCarParams(
+                m_c=0.5 * params.m, g=params.g, R_e=params.R_e, I_w=I_w, u_guard=params.u_guard
+            )
+            for I_w in (params.I_wf, params.I_wr)
+        ]
+    else:
+        corners = [params]
+    worst = 0.0
+    for qc in corners:
+        for surf in SURFACES.values():
+            pole = wsm.slip_pole(lam, qc.u_guard, qc, surf)
+            worst = max(worst, float(-np.min(pole)))
+    return worst
+
+
+def _check_substep(params, half: bool, h: float, dt: float, n_substeps: int) -> None:
+    """Refuse sub-steps the compiled RK4 cannot integrate stably for these parameters."""
+    pole = _fastest_slip_pole(params, half)
+    if h * pole > _RK4_STABLE:
+        need = int(math.ceil(dt * pole / _RK4_STABLE))
+        raise ValueError(
+            f"{ENV_ID}: n_substeps = {n_substeps} (sub-step {h * 1e3:.3g} ms) is too coarse for "
+            f"these parameters: the fastest slip pole is {pole:.0f} 1/s and RK4 needs "
+            f"h * |pole| <= {_RK4_STABLE}; use n_substeps >= {need} (or a larger I_w / smaller "
+            "load)"
+        )
 
 
 class WheelSlipEnv(RenderMixin, gym.Env):
@@ -333,30 +403,13 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         if isinstance(model, str):
             model = model.replace("_", "-")
         require(ENV_ID, model in _MODELS, f"unknown model {model!r}; valid: {list(_MODELS)}")
-        require(
-            ENV_ID, _is_real(dt) and 1e-3 <= dt <= 0.1, f"dt must be in [0.001, 0.1] s, got {dt!r}"
-        )
-        require(
-            ENV_ID,
-            isinstance(n_substeps, (int, np.integer))
-            and not isinstance(n_substeps, bool)
-            and 1 <= n_substeps <= 1000,
-            f"n_substeps must be an int in [1, 1000], got {n_substeps!r}",
-        )
-        require(
-            ENV_ID,
-            _is_real(u_stop) and 0.5 <= u_stop <= 10.0,
-            f"u_stop must be in [0.5, 10] m/s, got {u_stop!r}",
-        )
-        for name, v in (("slip_weight", slip_weight), ("distance_weight", distance_weight)):
-            require(
-                ENV_ID, _is_real(v) and v >= 0, f"{name} must be a finite number >= 0, got {v!r}"
-            )
-        require(
-            ENV_ID,
-            _is_real(slip_scale) and slip_scale > 0,
-            f"slip_scale must be > 0, got {slip_scale!r}",
-        )
+        # Numbers: type, then finiteness, then range, each named (docs/bad-input.md).
+        dt = check_number(ENV_ID, "dt", dt, 1e-3, 0.1, unit="s")
+        n_substeps = check_int(ENV_ID, "n_substeps", n_substeps, 1, 1000)
+        u_stop = check_number(ENV_ID, "u_stop", u_stop, 0.5, 10.0, unit="m/s")
+        slip_weight = check_number(ENV_ID, "slip_weight", slip_weight, 0.0, 1e6)
+        distance_weight = check_number(ENV_ID, "distance_weight", distance_weight, 0.0, 1e6)
+        slip_scale = check_number(ENV_ID, "slip_scale", slip_scale, 0.0, 1.0, low_open=True)
         if isinstance(scenario, str):
             from .wheel_slip_scenarios import SCENARIOS
 
@@ -376,15 +429,11 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         except ValueError as e:
             raise ValueError(f"{ENV_ID}: {e}") from None
         if v0 is not None:
-            require(
-                ENV_ID, _is_real(v0) and 2.0 < v0 <= 50.0, f"v0 must be in (2, 50] m/s, got {v0!r}"
-            )
+            v0 = check_number(ENV_ID, "v0", v0, 2.0, 50.0, unit="m/s", low_open=True)
             require(ENV_ID, v0 > u_stop, f"v0 ({v0}) must exceed u_stop ({u_stop})")
         if target_slip is not None:
-            require(
-                ENV_ID,
-                _is_real(target_slip) and 0.0 < target_slip < 1.0,
-                f"target_slip must be in (0, 1), got {target_slip!r}",
+            target_slip = check_number(
+                ENV_ID, "target_slip", target_slip, 0.0, 1.0, low_open=True, high_open=True
             )
         if isinstance(actuator, str):
             acts = {"lagged": wsm.DEFAULT_ACTUATOR, "ideal": wsm.IDEAL_ACTUATOR}
@@ -406,6 +455,11 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         if params is None or isinstance(params, dict) and "actuator" not in params:
             true_p = true_p.replace(actuator=act)
         nominal_p = coerce_dataclass(ENV_ID, nominal_params, pcls, true_p, "nominal_params")
+        bounds = HALF_CAR_PARAM_BOUNDS if half else QUARTER_CAR_PARAM_BOUNDS
+        for pp, what in ((true_p, "params"), (nominal_p, "nominal_params")):
+            check_bounds(f"{ENV_ID} {what}", pp, bounds)
+            check_bounds(f"{ENV_ID} {what}.actuator", pp.actuator, ACTUATOR_BOUNDS)
+        _check_substep(true_p, half, dt / n_substeps, dt, n_substeps)
         if (
             half
         ):  # load transfer must keep both wheels on the ground on every surface (fail at make)
@@ -455,6 +509,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         self._prev_a: tuple[float, ...] = ()
         self._accel = 0.0
         self._drv = 0.0
+        self._done = False
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -610,6 +665,8 @@ class WheelSlipEnv(RenderMixin, gym.Env):
                 f"{ENV_ID}: scenario v0 ({self.scenario.v0}) must exceed u_stop ({self.u_stop})"
             )
         sc = self.scenario
+        self._max_steps = episode_steps(f"{ENV_ID} scenario", sc.duration, self.dt)
+        self._done = False
         segs = sc.segments
         self._seg_params = [p for _, p in segs]
         self._switch = sc.switch_distances
@@ -641,6 +698,11 @@ class WheelSlipEnv(RenderMixin, gym.Env):
     def step(self, action):
         if self.scenario is None:
             raise RuntimeError(f"{ENV_ID}: call reset() before step()")
+        if self._done:
+            raise RuntimeError(
+                f"{ENV_ID}: the episode has ended (stopped or truncated at the scenario's end, "
+                f"t = {self.time:.2f} s); call reset()"
+            )
         a, n_clipped = check_action(ENV_ID, action, (self.n_wheels,))
         self._clipped_total += n_clipped
         half = self.torque_max * 0.5
@@ -681,6 +743,9 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         cost = self.slip_weight * e2 + self.distance_weight * ds
         self._last_cost = cost
         terminated = bool(x[0] < self.u_stop)
+        # The env ends the episode at the scenario's duration itself (not only via TimeLimit).
+        truncated = not terminated and self._k >= self._max_steps
+        self._done = terminated or truncated
         obs = self._obs()
         info = self._info(n_clipped)
         if terminated:
@@ -693,7 +758,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
             info["distance_ratio"] = dist / self._ideal
         if self.render_mode == "human":
             self.render()
-        return obs, float(-cost), terminated, False, info
+        return obs, float(-cost), terminated, truncated, info
 
     def _make_renderer(self):
         from .wheel_slip_render import WheelSlipRenderer
@@ -740,4 +805,18 @@ _VALID_KWARGS = (
     "slip_weight",
     "slip_scale",
     "distance_weight",
+)
+
+
+__doc__ = (
+    (__doc__ or "")
+    + "\n## Parameter ranges\n\nOverrides in ``params`` / ``nominal_params`` must lie in "
+    + "these ranges, and the sub-step ``dt / n_substeps`` must resolve the fastest slip pole "
+    + "(RK4: h |pole| <= 2.5; checked at construction).\n\nQuarter car:\n\n"
+    + bounds_table(QUARTER_CAR_PARAM_BOUNDS)
+    + "\n\nHalf car:\n\n"
+    + bounds_table(HALF_CAR_PARAM_BOUNDS)
+    + "\n\nActuator (``actuator=BrakeActuatorParams(...)`` or ``params['actuator']``):\n\n"
+    + bounds_table(ACTUATOR_BOUNDS)
+    + "\n"
 )

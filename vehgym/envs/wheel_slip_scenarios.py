@@ -33,16 +33,48 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..models import burckhardt as bk
+from ._validation import Bound, bounds_table, check_bounds, check_number
+
+#: Documented range of every number of :class:`WheelSlipScenario` (checked at construction).
+SCENARIO_BOUNDS: dict[str, Bound] = {
+    "v0": Bound(
+        2.0,
+        50.0,
+        "m/s",
+        "above the 2 m/s ABS cut-off; 180 km/h; the obs bound is 60 m/s",
+        low_open=True,
+    ),
+    "target_slip": Bound(
+        0.0,
+        1.0,
+        "-",
+        "a slip set-point strictly between free rolling and lock",
+        low_open=True,
+        high_open=True,
+    ),
+    "driver_torque": Bound(
+        0.0,
+        None,
+        "N m",
+        "the driver's final demand; inf = full authority (the env's T_max)",
+        allow_inf=True,
+    ),
+    "driver_ramp_time": Bound(0.0, 30.0, "s", "0: a step at driver_onset"),
+    "driver_onset": Bound(0.0, 30.0, "s", "when the driver starts braking"),
+    "duration": Bound(0.0, 600.0, "s", "episode horizon; the env truncates there", low_open=True),
+}
 
 __all__ = [
     "WheelSlipScenario",
     "SCENARIOS",
+    "SCENARIO_BOUNDS",
     "SURFACE_NAMES",
     "surface_key",
     "make_scenario",
@@ -107,6 +139,11 @@ class WheelSlipScenario:
         driver_ramp_time: time for the demand to ramp linearly from 0 to ``driver_torque``, s
             (0: a step at ``driver_onset``).
         driver_onset: time the driver starts braking, s.
+        duration: the episode's horizon, s; the env truncates there (30 s: the longest stop, a
+            locked wheel on snow from 30 m/s, takes 23.5 s).
+
+    Every number is checked for type, finiteness and its range (:data:`SCENARIO_BOUNDS`,
+    ``ValueError`` naming the field) at construction.
     """
 
     name: str = "emergency"
@@ -117,32 +154,38 @@ class WheelSlipScenario:
     driver_torque: float = math.inf
     driver_ramp_time: float = 0.0
     driver_onset: float = 0.0
+    duration: float = 30.0
 
     def __post_init__(self) -> None:
-        for f in ("v0", "target_slip", "driver_ramp_time", "driver_onset"):
-            v = getattr(self, f)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"WheelSlipScenario.{f} must be a finite number, got {v!r}")
-        if not 2.0 < self.v0 <= 50.0:
-            raise ValueError(f"WheelSlipScenario.v0 must be in (2, 50] m/s, got {self.v0!r}")
-        if not 0.0 < self.target_slip < 1.0:
-            raise ValueError(
-                f"WheelSlipScenario.target_slip must be in (0, 1), got {self.target_slip!r}"
-            )
-        if not (
-            isinstance(self.driver_torque, (int, float))
-            and self.driver_torque >= 0.0
-            and not math.isnan(self.driver_torque)
+        if not isinstance(self.name, str):
+            raise ValueError(f"WheelSlipScenario: name must be a str, got {self.name!r}")
+        # Type, finiteness and documented physical range of every number (SCENARIO_BOUNDS).
+        check_bounds("WheelSlipScenario", self, SCENARIO_BOUNDS)
+        if isinstance(self.surfaces, (str, bytes)) or not isinstance(self.surfaces, Iterable):
+            surfaces_in: tuple = (self.surfaces,)
+        else:
+            surfaces_in = tuple(self.surfaces)
+        if isinstance(self.switch_distances, (str, bytes)) or not isinstance(
+            self.switch_distances, Iterable
         ):
             raise ValueError(
-                f"WheelSlipScenario.driver_torque must be >= 0 N m or inf, got {self.driver_torque!r}"
+                "WheelSlipScenario: switch_distances must be a sequence of distances in m, "
+                f"got {self.switch_distances!r}"
             )
-        if self.driver_ramp_time < 0 or self.driver_onset < 0:
-            raise ValueError("WheelSlipScenario: driver_ramp_time and driver_onset must be >= 0 s")
-        surfaces = tuple(
-            surface_key(s)
-            for s in (self.surfaces if not isinstance(self.surfaces, str) else (self.surfaces,))
-        )
+        for j, x in enumerate(self.switch_distances):
+            check_number(
+                "WheelSlipScenario",
+                f"switch_distances[{j}]",
+                x,
+                0.0,
+                2000.0,
+                unit="m",
+                low_open=True,
+            )
+        try:
+            surfaces = tuple(surface_key(s) for s in surfaces_in)
+        except ValueError as e:
+            raise ValueError(f"WheelSlipScenario: {e}") from None
         if not surfaces:
             raise ValueError("WheelSlipScenario.surfaces must name at least one surface")
         object.__setattr__(self, "surfaces", surfaces)
@@ -275,3 +318,12 @@ def make_scenario(
     if target_slip is not None:
         changes["target_slip"] = float(target_slip)
     return sc.replace(**changes) if changes else sc
+
+
+__doc__ = (
+    (__doc__ or "")
+    + "\nNumber ranges of :class:`WheelSlipScenario` (:data:`SCENARIO_BOUNDS`, checked at "
+    + "construction; switch distances in (0, 2000] m, ascending):\n\n"
+    + bounds_table(SCENARIO_BOUNDS)
+    + "\n"
+)

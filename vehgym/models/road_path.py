@@ -1,0 +1,160 @@
+"""Planar road centre-lines parametrised by true arc length: straights, arcs and clothoids.
+
+A :class:`RoadPath` is a chain of segments whose curvature is linear in arc length s
+(γ(s) = γ₀ + γ' (s − s₀)): γ' = 0 is an arc (γ₀ = 0 a straight), γ' ≠ 0 a clothoid.  Piecewise
+constant curvature (the paper's "severe curvature changes", spec §5) is a chain of arcs.
+Heading is closed form, θ(s) = θ₀ + γ₀ σ + γ' σ²/2; positions are integrated numerically
+(composite Simpson per segment, ≤ 0.5 m panels) for drawing and for the highway-env adapter.
+
+Units: m, rad, 1/m.  Curvature > 0 turns left (counter-clockwise), heading 0 points along +x.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["RoadPath"]
+
+
+@dataclass(frozen=True)
+class RoadPath:
+    """Segments ``(length, γ_start, γ_end)`` starting at ``(x0, y0)`` with heading ``theta0``.
+
+    Beyond its end the path continues with its final curvature held (so a vehicle can never run
+    off the data); ``length`` is where the designed road ends.
+    """
+
+    segments: tuple[tuple[float, float, float], ...]
+    x0: float = 0.0
+    y0: float = 0.0
+    theta0: float = 0.0
+    _arrays: tuple[np.ndarray, np.ndarray, np.ndarray] = field(
+        init=False, repr=False, compare=False
+    )
+
+    def __post_init__(self) -> None:
+        if not self.segments:
+            raise ValueError("RoadPath needs at least one segment")
+        segs = []
+        for seg in self.segments:
+            if len(seg) != 3:
+                raise ValueError(f"segment must be (length, gamma_start, gamma_end), got {seg!r}")
+            L, k0, k1 = (float(v) for v in seg)
+            if not all(math.isfinite(v) for v in (L, k0, k1)) or L <= 0:
+                raise ValueError(f"segment needs finite values and length > 0, got {seg!r}")
+            segs.append((L, k0, k1))
+        object.__setattr__(self, "segments", tuple(segs))
+        L = np.array([s[0] for s in segs])
+        s0 = np.concatenate([[0.0], np.cumsum(L)])
+        k0 = np.array([s[1] for s in segs])
+        dk = np.array([(s[2] - s[1]) / s[0] for s in segs])
+        # kernel arrays: the last entry is a constant-curvature tail from the end to +inf
+        seg_s = np.ascontiguousarray(s0)
+        seg_k = np.ascontiguousarray(np.concatenate([k0, [segs[-1][2]]]))
+        seg_dk = np.ascontiguousarray(np.concatenate([dk, [0.0]]))
+        object.__setattr__(self, "_arrays", (seg_s, seg_k, seg_dk))
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def piecewise_constant(
+        cls, breaks: np.ndarray | list[float], values: np.ndarray | list[float], length: float
+    ) -> RoadPath:
+        """Arcs: curvature ``values[i]`` on [breaks[i], breaks[i+1]) (breaks[0] = 0), up to ``length``."""
+        b = np.asarray(breaks, dtype=float)
+        v = np.asarray(values, dtype=float)
+        if b.shape != v.shape or b.ndim != 1 or b[0] != 0.0 or np.any(np.diff(b) <= 0):
+            raise ValueError("breaks must start at 0, increase strictly and match values")
+        if length <= b[-1]:
+            raise ValueError(f"length {length} must exceed the last break {b[-1]}")
+        ends = np.concatenate([b[1:], [length]])
+        return cls(
+            tuple((float(e - s), float(k), float(k)) for s, e, k in zip(b, ends, v, strict=True))
+        )
+
+    @classmethod
+    def from_samples(cls, s: np.ndarray, gamma: np.ndarray, **pose: float) -> RoadPath:
+        """Clothoid chain through curvature samples ``gamma`` at arc lengths ``s`` (linear in s)."""
+        s = np.asarray(s, dtype=float)
+        g = np.asarray(gamma, dtype=float)
+        if s.ndim != 1 or s.shape != g.shape or s.size < 2 or np.any(np.diff(s) <= 0):
+            raise ValueError("s must be increasing with the same length as gamma (>= 2 points)")
+        segs = tuple(
+            (float(s[i + 1] - s[i]), float(g[i]), float(g[i + 1])) for i in range(s.size - 1)
+        )
+        return cls(segs, **pose)
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def length(self) -> float:
+        """Designed length of the road, m."""
+        return float(self._arrays[0][-1])
+
+    @property
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(segment starts s, curvature at start, dγ/ds) for :func:`vehgym.models.lateral.step_batch`."""
+        return self._arrays
+
+    @property
+    def breakpoints(self) -> np.ndarray:
+        """Arc lengths where one segment ends and the next begins, m."""
+        return self._arrays[0][1:-1].copy()
+
+    def _index(self, s: np.ndarray) -> np.ndarray:
+        return np.clip(np.searchsorted(self._arrays[0], s, side="right") - 1, 0, None)
+
+    def curvature(self, s: float | np.ndarray) -> np.ndarray:
+        """Curvature γ(s), 1/m (vectorized; held at its final value beyond the end)."""
+        s = np.asarray(s, dtype=float)
+        seg_s, seg_k, seg_dk = self._arrays
+        i = self._index(s)
+        return seg_k[i] + seg_dk[i] * (s - seg_s[i])
+
+    def heading(self, s: float | np.ndarray) -> np.ndarray:
+        """Tangent heading θ(s), rad (closed form)."""
+        s = np.asarray(s, dtype=float)
+        seg_s, seg_k, seg_dk = self._arrays
+        th_start = self._segment_headings()
+        i = self._index(s)
+        sig = s - seg_s[i]
+        return th_start[i] + seg_k[i] * sig + 0.5 * seg_dk[i] * sig**2
+
+    def _segment_headings(self) -> np.ndarray:
+        seg_s, seg_k, seg_dk = self._arrays
+        L = np.diff(seg_s)
+        dth = seg_k[:-1] * L + 0.5 * seg_dk[:-1] * L**2
+        return self.theta0 + np.concatenate([[0.0], np.cumsum(dth)])
+
+    def sample(self, ds: float = 0.5, s_end: float | None = None) -> dict[str, np.ndarray]:
+        """Dense samples ``s, x, y, heading, curvature`` from 0 to ``s_end`` (default: length).
+
+        Positions by composite Simpson integration of (cos θ, sin θ) over panels ≤ ``ds``.
+        """
+        s_end = self.length if s_end is None else float(s_end)
+        n = max(2, int(math.ceil(s_end / ds)) + 1)
+        s = np.linspace(0.0, s_end, n)
+        mid = 0.5 * (s[:-1] + s[1:])
+        h = np.diff(s)
+        th, thm = self.heading(s), self.heading(mid)
+        dx = h / 6.0 * (np.cos(th[:-1]) + 4 * np.cos(thm) + np.cos(th[1:]))
+        dy = h / 6.0 * (np.sin(th[:-1]) + 4 * np.sin(thm) + np.sin(th[1:]))
+        x = self.x0 + np.concatenate([[0.0], np.cumsum(dx)])
+        y = self.y0 + np.concatenate([[0.0], np.cumsum(dy)])
+        return {"s": s, "x": x, "y": y, "heading": th, "curvature": self.curvature(s)}
+
+    def pose(
+        self, s: float, e_y: float = 0.0, samples: dict[str, np.ndarray] | None = None
+    ) -> tuple[float, float, float]:
+        """World (x, y, heading) of the point at arc length ``s`` and paper offset ``e_y``.
+
+        ``e_y`` is the path's offset relative to the vehicle (spec §2.1), so the vehicle sits at
+        lateral offset n = −e_y (left positive).  ``samples`` (from :meth:`sample`) speeds this up.
+        """
+        smp = samples if samples is not None else self.sample(s_end=max(s, 1.0) + 1.0)
+        x = float(np.interp(s, smp["s"], smp["x"]))
+        y = float(np.interp(s, smp["s"], smp["y"]))
+        th = float(self.heading(s))
+        n = -e_y
+        return x - n * math.sin(th), y + n * math.cos(th), th

@@ -11,7 +11,11 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import vehgym
 
 ENV_IDS = list(vehgym.ENV_IDS)
-RANDOM_KW = {"TruckRollover-v0": {"scenario": "random"}, "WheelSlip-v0": {"scenario": "random"}}
+RANDOM_KW = {
+    "TruckRollover-v0": {"scenario": "random"},
+    "WheelSlip-v0": {"scenario": "random"},
+    "LateralTracking-v0": {"scenario": "random"},
+}
 
 
 def _rollout(env, seed, actions):

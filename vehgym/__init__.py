@@ -7,7 +7,7 @@ from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
 
-ENV_IDS = ("TruckRollover-v0", "WheelSlip-v0")
+ENV_IDS = ("TruckRollover-v0", "WheelSlip-v0", "LateralTracking-v0")
 
 
 def _register() -> None:
@@ -23,6 +23,14 @@ def _register() -> None:
             entry_point="vehgym.envs.wheel_slip:WheelSlipEnv",
             # 30 s at dt = 0.01 s: the longest stop (locked wheel on snow from 30 m/s) takes 23.5 s
             max_episode_steps=3000,
+        )
+    if "LateralTracking-v0" not in registry:
+        register(
+            id="LateralTracking-v0",
+            entry_point="vehgym.envs.lateral_tracking:LateralTrackingEnv",
+            # 30 s at dt = 0.025 s (spec §5 [GUESS]); the env also truncates at its scenario's
+            # end itself, so this is only a safety net (pass max_episode_steps when changing dt)
+            max_episode_steps=1200,
         )
 
 

@@ -14,9 +14,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
-__all__ = ["RoadPath"]
+__all__ = ["RoadPath", "mean_curvature_grid", "curvature_at"]
 
 
 @dataclass(frozen=True)
@@ -112,6 +113,12 @@ class RoadPath:
         i = self._index(s)
         return seg_k[i] + seg_dk[i] * (s - seg_s[i])
 
+    def mean_curvature(self, s0: float, ds: float, n: int) -> np.ndarray:
+        """Mean curvature over the ``n`` intervals [s0 + j ds, s0 + (j+1) ds], 1/m."""
+        out = np.empty(int(n))
+        mean_curvature_grid(*self._arrays, float(s0), float(ds), int(n), out)
+        return out
+
     def heading(self, s: float | np.ndarray) -> np.ndarray:
         """Tangent heading θ(s), rad (closed form)."""
         s = np.asarray(s, dtype=float)
@@ -158,3 +165,44 @@ class RoadPath:
         th = float(self.heading(s))
         n = -e_y
         return x - n * math.sin(th), y + n * math.cos(th), th
+
+
+@numba.njit(cache=True)
+def _heading_change(seg_s, seg_k, seg_dk, s):
+    """∫₀ˢ γ dσ on the kernel arrays (the tail segment extends to +∞)."""
+    th = 0.0
+    nseg = seg_s.shape[0]
+    for k in range(nseg):
+        a = seg_s[k]
+        if s <= a:
+            break
+        b = seg_s[k + 1] if k + 1 < nseg else s
+        if b > s:
+            b = s
+        sig = b - a
+        th += seg_k[k] * sig + 0.5 * seg_dk[k] * sig * sig
+    return th
+
+
+@numba.njit(cache=True)
+def mean_curvature_grid(seg_s, seg_k, seg_dk, s0, ds, n, out):
+    """out[j] = mean curvature over [s0 + j ds, s0 + (j+1) ds], j < n (1/m): Δheading / ds.
+
+    This is the held curvature that makes the linear model's heading-error update exact for the
+    path's heading change over each interval (the ZOH disturbance of a preview).
+    """
+    prev = _heading_change(seg_s, seg_k, seg_dk, s0)
+    for j in range(n):
+        nxt = _heading_change(seg_s, seg_k, seg_dk, s0 + (j + 1) * ds)
+        out[j] = (nxt - prev) / ds
+        prev = nxt
+
+
+@numba.njit(cache=True)
+def curvature_at(seg_s, seg_k, seg_dk, s):
+    """Point curvature γ(s), 1/m, on the kernel arrays."""
+    nseg = seg_s.shape[0]
+    k = 0
+    while k + 1 < nseg and s >= seg_s[k + 1]:
+        k += 1
+    return seg_k[k] + seg_dk[k] * (s - seg_s[k])

@@ -489,6 +489,7 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
         ib[_I_T] = self._k * self.dt
         ib[_I_DR_BOUND] = self.delta_rate_max
         ib[_I_DR_VIOL] = float(n_clipped > 0)
+        assert self.scenario is not None  # reset() sets it before any observation
         ib[_I_OUTSIDE] = float(self.scenario.outside_guarantee)
         ib[_I_CLIP] = float(n_clipped)
         ib[_I_CLIP_TOTAL] = float(self._clipped_total)
@@ -571,6 +572,7 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
     def _make_renderer(self):
         from .lateral_render import LateralRenderer
 
+        assert self.model.true is not None  # LateralModel.__post_init__ fills it
         return LateralRenderer(
             self.model.true, self.constraints, render_fps=self.metadata["render_fps"]
         )

@@ -48,13 +48,13 @@ class RoadPath:
                 raise ValueError(f"segment needs finite values and length > 0, got {seg!r}")
             segs.append((L, k0, k1))
         object.__setattr__(self, "segments", tuple(segs))
-        L = np.array([s[0] for s in segs])
-        s0 = np.concatenate([[0.0], np.cumsum(L)])
-        k0 = np.array([s[1] for s in segs])
+        lengths = np.array([s[0] for s in segs])
+        s0 = np.concatenate([[0.0], np.cumsum(lengths)])
+        kstart = np.array([s[1] for s in segs])
         dk = np.array([(s[2] - s[1]) / s[0] for s in segs])
         # kernel arrays: the last entry is a constant-curvature tail from the end to +inf
         seg_s = np.ascontiguousarray(s0)
-        seg_k = np.ascontiguousarray(np.concatenate([k0, [segs[-1][2]]]))
+        seg_k = np.ascontiguousarray(np.concatenate([kstart, [segs[-1][2]]]))
         seg_dk = np.ascontiguousarray(np.concatenate([dk, [0.0]]))
         object.__setattr__(self, "_arrays", (seg_s, seg_k, seg_dk))
 

@@ -82,3 +82,11 @@ def _load_builtin() -> None:
     from .wheel_slip_controllers import register as _register_wheel_slip
 
     _register_wheel_slip()
+
+    # LateralTracking-v0 (issue 9): paper baseline and the classical geometric tracker
+    from .lateral_geometric import StanleyController
+    from .lateral_lqr import ClippedLQR
+
+    register_controller("LateralTracking-v0", "none", ZeroController)
+    register_controller("LateralTracking-v0", "lqr-clipped", ClippedLQR)
+    register_controller("LateralTracking-v0", "stanley", StanleyController)

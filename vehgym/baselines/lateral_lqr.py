@@ -9,13 +9,16 @@ and 25 ms the result equals the printed K = [3.6538, −0.5135, 27.9792, −1.55
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
 from ..models.lateral_linear import DiscreteLateralModel, lateral_linear_model
 from ..models.lateral_params import LateralParams
+from .base import Controller
 
-__all__ = ["PAPER_Q", "PAPER_R", "lqr_design", "paper_lqr"]
+__all__ = ["PAPER_Q", "PAPER_R", "lqr_design", "paper_lqr", "ClippedLQR"]
 
 #: Stage weights of Problem 1, spec §3.1 / §10, order [e_y, v_y, e_ψ, ψ̇, δ].
 PAPER_Q = np.diag([40.0, 1.0, 1.0, 1.0, 20.0])
@@ -39,3 +42,23 @@ def paper_lqr(
     model = lateral_linear_model(params or LateralParams(), v_x).discretize(dt)
     K, P = lqr_design(model)
     return K, P, model
+
+
+class ClippedLQR(Controller):
+    """The paper's baseline (spec §3.3): u = K x with the LQ gain of the nominal model at the
+    env's speed and sample time, clipped to |δ̇| ≤ δ̇_max.  No curvature feedforward (the paper's
+    LQR has none: a constant γ leaves the steady offset e_y = 29.31 γ, spec §2.5)."""
+
+    name = "lqr-clipped"
+    env_ids = ("LateralTracking-v0",)
+
+    def reset(self, env: Any) -> None:
+        super().reset(env)
+        u = self.env
+        self.K, self.P, self.model = paper_lqr(u.model.nominal, u.v_x, u.dt)
+        self._k = self.K[0].copy()
+        self._scale = 1.0 / u.delta_rate_max
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        a = float(self._k @ obs[:5]) * self._scale
+        return np.array([min(max(a, -1.0), 1.0)], dtype=np.float32)

@@ -15,6 +15,7 @@ def _register() -> None:
         register(
             id="TruckRollover-v0",
             entry_point="vehgym.envs.truck_rollover:TruckRolloverEnv",
+            vector_entry_point="vehgym.envs.truck_batch:TruckRolloverVectorEnv",
             max_episode_steps=750,  # 15 s at dt = 0.02 s (spec §6)
         )
     if "WheelSlip-v0" not in registry:

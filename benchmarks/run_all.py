@@ -1,0 +1,197 @@
+#!/usr/bin/env python
+"""One benchmark command for the whole suite: env and vector-env throughput, controller time per
+step, and peer anchors measured in the same run.
+
+    python benchmarks/run_all.py [--quick] [--json results/bench.json] [--envs ID ...]
+
+For every vehgym env id it prints:
+
+* single-env steps/s (random actions, ``scenario="random"``, rendering off);
+* vector env-steps/s at N = 1, 64, 1024 for the native batch (``vectorization_mode=
+  "vector_entry_point"``, where the env has one), ``SyncVectorEnv`` and ``AsyncVectorEnv``
+  (AsyncVectorEnv only up to N = 64: 1024 processes do not fit a 2-core machine);
+* per-step time p50 / p99 (ms) of every registered reference controller on the paper scenario;
+
+and, as anchors in the same run, Gymnasium ``CartPole-v1`` (native and sync), ``Pendulum-v1``,
+and highway-env ``lane-keeping-v0`` (if installed).  The table goes to stdout and, with
+``--json``, to a JSON file with the machine, versions and date.  ``--quick`` (under a minute)
+uses fewer steps and N = 1, 64 only.  Not a test: numbers depend on the machine and its load;
+compare ratios within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import vehgym
+
+
+def _single_rate(make: Callable[[], gym.Env], steps: int, repeats: int) -> float:
+    rates = []
+    for r in range(repeats):
+        env = make()
+        env.reset(seed=r)
+        env.action_space.seed(r)
+        acts = [env.action_space.sample() for _ in range(min(steps, 2000))]
+        for a in acts[:100]:  # warm-up: JIT, caches
+            _, _, te, tr, _ = env.step(a)
+            if te or tr:
+                env.reset()
+        t0 = time.perf_counter()
+        for i in range(steps):
+            _, _, te, tr, _ = env.step(acts[i % len(acts)])
+            if te or tr:
+                env.reset()
+        rates.append(steps / (time.perf_counter() - t0))
+        env.close()
+    return statistics.median(rates)
+
+
+def _vector_rate(env_id: str, n: int, mode: str, steps: int, kwargs: dict) -> float | None:
+    try:
+        venv = gym.make_vec(env_id, num_envs=n, vectorization_mode=mode, **kwargs)
+    except Exception as e:  # noqa: BLE001 - reported as "n/a" with the reason
+        print(f"    {env_id} {mode} N={n}: n/a ({type(e).__name__}: {e})", file=sys.stderr)
+        return None
+    try:
+        venv.reset(seed=0)
+        venv.action_space.seed(0)
+        acts = [venv.action_space.sample() for _ in range(16)]
+        for a in acts[:3]:
+            venv.step(a)
+        t0 = time.perf_counter()
+        for i in range(steps):
+            venv.step(acts[i % len(acts)])
+        return steps * n / (time.perf_counter() - t0)
+    finally:
+        venv.close()
+
+
+def _controller_times(env_id: str, episodes: int) -> dict[str, tuple[float, float]]:
+    from vehgym.baselines import available, make
+    from vehgym.evaluation import rollout
+
+    out: dict[str, tuple[float, float]] = {}
+    for name in available(env_id):
+        t = []
+        for s in range(episodes):
+            env = gym.make(env_id)
+            ep = rollout(env, make(name, env), seed=s, policy_name=name)
+            t.append(ep.trajectory["controller_time_s"] * 1e3)
+            env.close()
+        ms = np.concatenate(t)
+        out[name] = (float(np.percentile(ms, 50)), float(np.percentile(ms, 99)))
+    return out
+
+
+def _versions() -> dict[str, str]:
+    import importlib.metadata as md
+
+    v = {"python": platform.python_version()}
+    for pkg in ("vehgym", "gymnasium", "numpy", "numba", "daqp", "osqp", "highway-env"):
+        try:
+            v[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            v[pkg] = "not installed"
+    return v
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--quick", action="store_true", help="fewer steps, N = 1 and 64 (< 1 min)")
+    ap.add_argument("--json", type=Path, default=None, help="also write the results here")
+    ap.add_argument("--envs", nargs="*", default=None, help="vehgym env ids (default: all)")
+    ap.add_argument("--no-controllers", action="store_true", help="skip controller timing")
+    args = ap.parse_args(argv)
+    envs = args.envs or list(vehgym.ENV_IDS)
+    unknown = [e for e in envs if e not in vehgym.ENV_IDS]
+    if unknown:
+        ap.error(f"unknown env ids {unknown}; valid: {list(vehgym.ENV_IDS)}")
+    single_steps = 2000 if args.quick else 20000
+    repeats = 1 if args.quick else 3
+    sizes = (1, 64) if args.quick else (1, 64, 1024)
+    vec_steps = {1: 300 if args.quick else 3000, 64: 30 if args.quick else 200, 1024: 20}
+    warnings.filterwarnings("ignore")
+
+    results: dict[str, Any] = {
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count(),
+        },
+        "versions": _versions(),
+        "quick": args.quick,
+        "single_steps_per_s": {},
+        "vector_env_steps_per_s": {},
+        "controller_ms_p50_p99": {},
+    }
+    anchors: dict[str, Callable[[], gym.Env]] = {
+        "CartPole-v1": lambda: gym.make("CartPole-v1"),
+        "Pendulum-v1": lambda: gym.make("Pendulum-v1"),
+    }
+    try:
+        import highway_env  # noqa: F401
+
+        anchors["lane-keeping-v0 (highway-env)"] = lambda: gym.make("lane-keeping-v0")
+    except ImportError:
+        print("highway-env not installed: skipping lane-keeping-v0", file=sys.stderr)
+
+    print(f"{'single env':42s} {'steps/s':>12s}")
+    for eid in envs:
+        rate = _single_rate(lambda e=eid: gym.make(e, scenario="random"), single_steps, repeats)
+        results["single_steps_per_s"][eid] = rate
+        print(f"{eid:42s} {rate:12,.0f}")
+    for name, make in anchors.items():
+        n = single_steps if "highway" not in name else max(single_steps // 10, 500)
+        rate = _single_rate(make, n, repeats)
+        results["single_steps_per_s"][name] = rate
+        print(f"{name:42s} {rate:12,.0f}")
+
+    print(f"\n{'vector env-steps/s':30s} {'N':>5s} {'native':>12s} {'sync':>12s} {'async':>12s}")
+    for eid in [*envs, "CartPole-v1"]:
+        kwargs = {} if eid == "CartPole-v1" else {"scenario": "random"}
+        for n in sizes:
+            row = {}
+            for mode in ("vector_entry_point", "sync", "async"):
+                if mode == "async" and n > 64:
+                    row[mode] = None
+                    continue
+                row[mode] = _vector_rate(eid, n, mode, vec_steps[n], kwargs)
+            results["vector_env_steps_per_s"].setdefault(eid, {})[str(n)] = row
+            cells = [f"{v:12,.0f}" if v is not None else f"{'n/a':>12s}" for v in row.values()]
+            print(f"{eid:30s} {n:5d} {' '.join(cells)}")
+
+    if not args.no_controllers:
+        print(f"\n{'controller (paper scenario)':42s} {'p50 ms':>9s} {'p99 ms':>9s}")
+        for eid in envs:
+            times = _controller_times(eid, 1)
+            results["controller_ms_p50_p99"][eid] = times
+            for name, (p50, p99) in times.items():
+                print(f"{eid + ' ' + name:42s} {p50:9.4f} {p99:9.4f}")
+
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2))
+        print(f"\nwrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

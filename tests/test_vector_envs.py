@@ -1,0 +1,218 @@
+"""Native batched vector envs (``vectorization_mode="vector_entry_point"``).
+
+For every env id with a native vector env: N sub-envs seeded s..s+N-1 and fed the same actions
+give the same observations, rewards, terminations, truncations and info values as N single envs
+(``gym.make``) with those seeds, across autoresets, in both of Gymnasium's autoreset modes; the
+SB3 adapter trains; bad input raises.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import vehgym
+from vehgym.envs._batch import check_batch_actions
+
+NATIVE = [eid for eid in vehgym.ENV_IDS if gym.spec(eid).vector_entry_point is not None]
+
+# Short episodes (the same time limit for single and vector envs), so that every sub-env
+# crosses several episode ends within the test: one setting where the time limit truncates,
+# one where the policy's random braking and steering end episodes by termination.
+SHORT: dict[str, list[dict]] = {
+    "TruckRollover-v0": [
+        {"scenario": "random", "max_episode_steps": 40},
+        {"scenario": "random", "max_episode_steps": 150, "max_lateral_error": 2.0},
+    ],
+    "WheelSlip-v0": [
+        {"scenario": "random", "max_episode_steps": 40},
+        {"scenario": "random", "max_episode_steps": 400},
+    ],
+}
+STEPS = 500
+
+
+def _single_reference(env_id, kwargs, seeds, actions, mode):
+    """N single envs driven the way a vector env in ``mode`` must behave: per step, the stacked
+    obs/reward/terminated/truncated, and per env its info dict (plus its final obs and info at a
+    same-step reset)."""
+    envs = [gym.make(env_id, **kwargs) for _ in seeds]
+    obs0 = np.stack([e.reset(seed=s)[0] for e, s in zip(envs, seeds, strict=True)])
+    steps = []
+    pending = [False] * len(envs)
+    for a in actions:
+        row = []
+        for j, env in enumerate(envs):
+            final = None
+            if mode == AutoresetMode.NEXT_STEP and pending[j]:
+                o, info = env.reset()
+                r, te, tr = 0.0, False, False
+                pending[j] = False
+            else:
+                o, r, te, tr, info = env.step(a[j])
+                if te or tr:
+                    if mode == AutoresetMode.NEXT_STEP:
+                        pending[j] = True
+                    else:
+                        final = (o, info)
+                        o, info = env.reset()
+            row.append((o, r, te, tr, info, final))
+        steps.append(row)
+    for env in envs:
+        env.close()
+    return obs0, steps
+
+
+def _numeric(info):
+    return {k: float(v) for k, v in info.items() if isinstance(v, (int, float, np.number))}
+
+
+@pytest.mark.parametrize("setting", [0, 1], ids=["truncations", "terminations"])
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+@pytest.mark.parametrize("env_id", NATIVE)
+def test_native_vector_equals_single_envs(env_id, mode, setting):
+    n, seeds = 3, [11, 12, 13]
+    kwargs = SHORT[env_id][setting]
+    venv = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
+    )
+    assert venv.metadata["autoreset_mode"] == mode
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1.0, 1.0, size=(STEPS, n, *venv.single_action_space.shape))
+    obs0, ref = _single_reference(env_id, kwargs, seeds, actions, mode)
+    obs, _ = venv.reset(seed=11)
+    np.testing.assert_array_equal(obs, obs0)
+    ends = {"terminated": 0, "truncated": 0}
+    for k, a in enumerate(actions):
+        obs, rew, term, trunc, info = venv.step(a)
+        want = ref[k]
+        np.testing.assert_allclose(obs, np.stack([w[0] for w in want]), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(rew, [w[1] for w in want], rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(term, [w[2] for w in want])
+        np.testing.assert_array_equal(trunc, [w[3] for w in want])
+        ends["terminated"] += int(term.sum())
+        ends["truncated"] += int(trunc.sum())
+        for j, w in enumerate(want):
+            single = _numeric(w[4])
+            got = {
+                key: float(info[key][j])
+                for key in info
+                if not key.startswith("_")
+                and key not in ("final_obs", "final_info")
+                and info["_" + key][j]
+            }
+            assert got.keys() == single.keys(), f"step {k} env {j}: info keys differ"
+            np.testing.assert_allclose(
+                [got[key] for key in single],
+                list(single.values()),
+                rtol=0,
+                atol=1e-9,
+                err_msg=f"step {k} env {j}: info",
+            )
+            if w[5] is not None:  # same-step reset: the episode's last obs and info
+                assert info["_final_obs"][j] and info["_final_info"][j]
+                np.testing.assert_allclose(info["final_obs"][j], w[5][0], rtol=0, atol=1e-9)
+                fin = _numeric(w[5][1])
+                np.testing.assert_allclose(
+                    [info["final_info"][key][j] for key in fin], list(fin.values()), atol=1e-9
+                )
+            elif "_final_obs" in info:
+                assert not info["_final_obs"][j]
+    assert ends[("truncated", "terminated")[setting]] >= n, f"episode ends crossed: {ends}"
+    venv.close()
+
+
+@pytest.mark.parametrize("env_id", NATIVE)
+def test_native_vector_env_passes_gymnasium_checks(env_id):
+    venv = gym.make_vec(env_id, num_envs=4, vectorization_mode="vector_entry_point")
+    assert venv.observation_space.shape == (4, *venv.single_observation_space.shape)
+    assert venv.action_space.shape == (4, *venv.single_action_space.shape)
+    obs, info = venv.reset(seed=0)
+    assert obs.dtype == venv.single_observation_space.dtype
+    assert venv.observation_space.contains(obs)
+    for _ in range(20):
+        obs, rew, term, trunc, info = venv.step(venv.action_space.sample())
+        assert venv.observation_space.contains(obs)
+        assert rew.shape == (4,) and term.dtype == bool and trunc.dtype == bool
+        for key, val in info.items():
+            if not key.startswith("_"):
+                assert info["_" + key].shape == (4,)
+                assert len(val) == 4
+    venv.close()
+
+
+@pytest.mark.parametrize("env_id", NATIVE)
+def test_native_vector_bad_input(env_id):
+    venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(RuntimeError, match="reset"):
+        venv.step(venv.action_space.sample())
+    venv.reset(seed=0)
+    a = venv.action_space.sample()
+    a[1, 0] = np.nan
+    with pytest.raises(ValueError, match=r"sub-envs \[1\]"):
+        venv.step(a)
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros((3, *venv.single_action_space.shape)))
+    with pytest.raises(ValueError, match="seeds"):
+        venv.reset(seed=[1, 2, 3])
+    with pytest.raises(ValueError, match="render"):
+        gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point", render_mode="rgb_array")
+    venv.close()
+
+
+@pytest.mark.parametrize("env_id", NATIVE)
+def test_disabled_autoreset_needs_an_explicit_partial_reset(env_id):
+    venv = gym.make_vec(
+        env_id,
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=AutoresetMode.DISABLED,
+        **SHORT[env_id][1],
+    )
+    venv.reset(seed=3)
+    ended = None
+    for _ in range(STEPS):
+        _, _, te, tr, _ = venv.step(venv.action_space.sample())
+        if (te | tr).any():
+            ended = te | tr
+            break
+    assert ended is not None
+    with pytest.raises(RuntimeError, match="reset_mask"):
+        venv.step(venv.action_space.sample())
+    venv.reset(options={"reset_mask": ended})
+    venv.step(venv.action_space.sample())
+    venv.close()
+
+
+def test_check_batch_actions_clips_and_names_rows():
+    a = check_batch_actions("X", [[2.0, -3.0], [0.5, 0.1]], 2, (2,))
+    np.testing.assert_array_equal(a, [[1.0, -1.0], [0.5, 0.1]])
+    with pytest.raises(ValueError, match=r"sub-envs \[0\]"):
+        check_batch_actions("X", [[np.inf, 0.0], [0.0, 0.0]], 2, (2,))
+
+
+@pytest.mark.parametrize("env_id", NATIVE)
+def test_sb3_adapter_trains_on_the_native_vector_env(env_id, tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from vehgym.sb3_vec import GymnasiumVecEnv
+
+    venv = gym.make_vec(
+        env_id,
+        num_envs=4,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=AutoresetMode.SAME_STEP,
+    )
+    sb3_env = VecMonitor(GymnasiumVecEnv(venv))
+    sb3_env.seed(0)
+    model = PPO("MlpPolicy", sb3_env, n_steps=64, batch_size=64, n_epochs=1, seed=0)
+    model.learn(256)
+    obs = sb3_env.reset()
+    assert obs.shape == (4, *venv.single_observation_space.shape)
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        GymnasiumVecEnv(gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point"))
+    sb3_env.close()

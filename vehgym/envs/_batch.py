@@ -1,0 +1,214 @@
+"""Natively batched vector envs: one array computation steps every sub-env.
+
+An env that supports native batching implements a :class:`BatchCore`: the whole plant,
+observation, reward, termination and ``info`` of ``n`` sub-envs as arrays with the sub-env on
+axis 0.  :class:`BatchedVectorEnv` turns a core into a Gymnasium 1.x
+:class:`~gymnasium.vector.VectorEnv` with Gymnasium's semantics:
+
+* **Seeding**: ``reset(seed=s)`` seeds sub-env ``i`` with ``s + i`` (``SyncVectorEnv``'s
+  convention), a list of seeds gives one each; every later draw of sub-env ``i`` (its scenarios
+  at autoreset included) continues that sub-env's own stream, exactly as ``N`` single envs
+  seeded ``s + i`` would.
+* **Autoreset** (``metadata["autoreset_mode"]``): ``NEXT_STEP`` (Gymnasium's default: the step
+  after a sub-env ends resets it, ignoring its action, with reward 0 and no termination),
+  ``SAME_STEP`` (reset at once; ``info["final_obs"]`` / ``info["final_info"]`` hold the last
+  observation and info), ``DISABLED`` (the caller resets with ``options={"reset_mask": mask}``).
+* **info**: Gymnasium's vector convention, each key an array over sub-envs with a boolean mask
+  ``info["_key"]`` saying which sub-envs report it this step.
+
+No Python loop over sub-envs runs in :meth:`BatchedVectorEnv.step`; only resets of the sub-envs
+that ended loop (a scenario draw per sub-env, as each has its own generator).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+__all__ = ["BatchCore", "BatchedVectorEnv", "check_batch_actions"]
+
+
+class BatchCore(Protocol):
+    """What an env provides for native batching (all arrays have the sub-env on axis 0)."""
+
+    env_id: str
+    num_envs: int
+    single_observation_space: gym.Space[Any]
+    single_action_space: gym.Space[Any]
+    #: info keys a freshly reset sub-env reports (a subset of the keys after a step)
+    reset_info_keys: tuple[str, ...]
+
+    def reset_rows(
+        self, rows: np.ndarray, seeds: Sequence[int | None], options: dict | None
+    ) -> None:
+        """Start a new episode in sub-envs ``rows``: ``seeds[j]`` reseeds row ``rows[j]``'s own
+        generator (``None``: continue its stream, as a single env's ``reset()`` does)."""
+        ...
+
+    def step_rows(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Advance sub-envs ``rows`` by one control step with their ``actions`` (already checked
+        to be finite, shape ``(len(rows), *action_shape)``); returns (reward, terminated,
+        truncated), each of shape ``(len(rows),)``."""
+        ...
+
+    def observations(self) -> np.ndarray:
+        """Observation of every sub-env, ``(num_envs, *obs_shape)`` float32."""
+        ...
+
+    def infos(self) -> dict[str, np.ndarray]:
+        """Every info entry of every sub-env as an array over sub-envs."""
+        ...
+
+
+def check_batch_actions(env_id: str, actions: Any, n: int, shape: tuple[int, ...]) -> np.ndarray:
+    """``actions`` as a float64 ``(n, *shape)`` array clipped to [-1, 1].
+
+    Raises ``ValueError`` naming the env and the offending sub-envs on a wrong shape or on a
+    NaN/inf entry (the single envs' contract, batched).
+    """
+    a = np.asarray(actions, dtype=np.float64)
+    if a.shape != (n, *shape):
+        raise ValueError(
+            f"{env_id} (vector, {n} envs): actions must have shape {(n, *shape)}, got {a.shape}"
+        )
+    bad = ~np.isfinite(a).reshape(n, -1).all(axis=1)
+    if bad.any():
+        raise ValueError(
+            f"{env_id} (vector): non-finite action in sub-envs {np.flatnonzero(bad).tolist()}: "
+            f"{a[bad].tolist()}"
+        )
+    return np.clip(a, -1.0, 1.0)
+
+
+class BatchedVectorEnv(VectorEnv):
+    """A Gymnasium ``VectorEnv`` over a :class:`BatchCore` (see the module docstring)."""
+
+    def __init__(
+        self,
+        core: BatchCore,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(
+                f"{core.env_id}: the native vector env does not render; use a single env "
+                "(gym.make) or vectorization_mode='sync' to render"
+            )
+        self.core = core
+        self.num_envs = core.num_envs
+        mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
+        if not isinstance(mode, AutoresetMode):
+            raise ValueError(f"autoreset_mode must be an AutoresetMode, got {autoreset_mode!r}")
+        self.autoreset_mode = mode
+        self.metadata = {"autoreset_mode": mode}
+        self.render_mode = None
+        self.single_observation_space = core.single_observation_space
+        self.single_action_space = core.single_action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._started = False
+
+    # ------------------------------------------------------------------ helpers
+    def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
+        if seed is None:
+            return [None] * self.num_envs
+        if isinstance(seed, (int, np.integer)):
+            return [int(seed) + i for i in range(self.num_envs)]
+        seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"{len(seeds)} seeds given for {self.num_envs} sub-envs")
+        return [None if s is None else int(s) for s in seeds]
+
+    def _reset(
+        self, rows: np.ndarray, options: dict | None, seeds: list[int | None] | None = None
+    ) -> None:
+        self.core.reset_rows(
+            rows, [None] * len(rows) if seeds is None else [seeds[i] for i in rows], options
+        )
+
+    def _info_dict(self, rows_reset: np.ndarray | None = None) -> dict[str, Any]:
+        info: dict[str, Any] = {}
+        reset_keys = set(self.core.reset_info_keys)
+        for key, value in self.core.infos().items():
+            info[key] = value
+            mask = np.ones(self.num_envs, dtype=bool)
+            if rows_reset is not None and key not in reset_keys:
+                mask[rows_reset] = False
+            info["_" + key] = mask
+        return info
+
+    # ------------------------------------------------------------------ gym API
+    def reset(
+        self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        seeds = self._seeds(seed)
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            rows = np.arange(self.num_envs)
+        else:
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != (self.num_envs,):
+                raise ValueError(f"reset_mask must have shape ({self.num_envs},), got {mask.shape}")
+            rows = np.flatnonzero(mask)
+        self._reset(rows, options or None, seeds)
+        self._autoreset[rows] = False
+        self._started = True
+        return self.core.observations(), self._info_dict()
+
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if not self._started:
+            raise RuntimeError(f"{self.core.env_id} (vector): call reset() before step()")
+        n = self.num_envs
+        a = check_batch_actions(
+            self.core.env_id, actions, n, tuple(self.single_action_space.shape or ())
+        )
+        reward = np.zeros(n, dtype=np.float64)
+        terminated = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
+        mode = self.autoreset_mode
+        if mode == AutoresetMode.DISABLED and self._autoreset.any():
+            raise RuntimeError(
+                f"{self.core.env_id} (vector, autoreset disabled): sub-envs "
+                f"{np.flatnonzero(self._autoreset).tolist()} ended; reset them with "
+                "reset(options={'reset_mask': mask}) before stepping"
+            )
+        to_reset = np.flatnonzero(self._autoreset) if mode == AutoresetMode.NEXT_STEP else None
+        active = np.flatnonzero(~self._autoreset) if to_reset is not None else np.arange(n)
+        if active.size:
+            r, te, tr = self.core.step_rows(a[active], active)
+            reward[active], terminated[active], truncated[active] = r, te, tr
+        if to_reset is not None and to_reset.size:
+            self._reset(to_reset, None)
+        done = terminated | truncated
+        if mode == AutoresetMode.SAME_STEP and done.any():
+            rows = np.flatnonzero(done)
+            final_obs = np.full(n, None, dtype=object)
+            obs_now = self.core.observations()
+            for i in rows:
+                final_obs[i] = obs_now[i].copy()
+            final_info = self._info_dict()
+            for k in list(final_info):
+                if k.startswith("_"):
+                    final_info[k] = done.copy()
+                else:
+                    final_info[k] = final_info[k].copy()
+            self._reset(rows, None)
+            info = self._info_dict(rows)
+            info["final_obs"], info["_final_obs"] = final_obs, done.copy()
+            info["final_info"], info["_final_info"] = final_info, done.copy()
+        else:
+            info = self._info_dict(to_reset if to_reset is not None and to_reset.size else None)
+        self._autoreset = done if mode != AutoresetMode.SAME_STEP else np.zeros(n, dtype=bool)
+        return self.core.observations(), reward, terminated, truncated, info
+
+    def close_extras(self, **kwargs: Any) -> None:
+        pass

@@ -15,7 +15,41 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-__all__ = ["TruckCostWeights"]
+import numba
+import numpy as np
+
+__all__ = ["COST_FIELDS", "TruckCostWeights", "stage_cost_kernel"]
+
+#: Order of the cost weights in the kernel's weight vector (TruckCostWeights field names).
+COST_FIELDS = (
+    "q_y",
+    "q_ltr",
+    "r_delta_r",
+    "r_rho",
+    "u_rho",
+    "ltr_band",
+    "band_weight",
+    "cost_scale",
+    "cost_cap",
+    "lift_penalty",
+)
+
+
+@numba.njit(cache=True)
+def stage_cost_kernel(w, lateral_error, ltr, d_delta_r, d_rho_rl, d_rho_rr, rho_rl, rho_rr):
+    """Unscaled stage cost ℓ with the weights ``w`` in :data:`COST_FIELDS` order (compiled, so
+    the env's step kernel and :meth:`TruckCostWeights.stage_cost` share one definition)."""
+    over = abs(ltr) - w[5]
+    c = (
+        w[0] * lateral_error**2
+        + w[1] * ltr**2
+        + w[2] * d_delta_r**2
+        + w[3] * (d_rho_rl**2 + d_rho_rr**2)
+        + w[4] * (rho_rl**2 + rho_rr**2)
+    )
+    if over > 0:
+        c += w[6] * over * over
+    return c
 
 
 @dataclass(frozen=True)
@@ -59,15 +93,15 @@ class TruckCostWeights:
 
         Brake forces ρ and their moves in N (ρ = T_b / r_w), steer moves in rad per step.
         """
-        over = abs(ltr) - self.ltr_band
-        return (
-            self.q_y * lateral_error**2
-            + self.q_ltr * ltr**2
-            + self.r_delta_r * d_delta_r**2
-            + self.r_rho * (d_rho_rl**2 + d_rho_rr**2)
-            + self.u_rho * (rho_rl**2 + rho_rr**2)
-            + (self.band_weight * over * over if over > 0 else 0.0)
+        return float(
+            stage_cost_kernel(
+                self.as_vector(), lateral_error, ltr, d_delta_r, d_rho_rl, d_rho_rr, rho_rl, rho_rr
+            )
         )
+
+    def as_vector(self) -> np.ndarray:
+        """The weights in :data:`COST_FIELDS` order (for the compiled kernels)."""
+        return np.array([float(getattr(self, f)) for f in COST_FIELDS])
 
     @property
     def max_step_penalty(self) -> float:

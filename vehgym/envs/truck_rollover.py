@@ -119,6 +119,7 @@ from ._validation import (
 )
 from .truck_cost import TruckCostWeights
 from .truck_scenarios import TruckScenario, make_scenario
+from .truck_step import INFO_KEYS, TruckRows, TruckStepConfig, observe_rows, step_rows
 
 __all__ = ["TruckRolloverEnv", "OBS_NAMES", "OBS_INDEX"]
 
@@ -181,6 +182,7 @@ PARAM_BOUNDS: dict[str, Bound] = {
     "v_min": Bound(0.5, 2.0, "m/s", "speed floor of the slip denominators"),
 }
 _AUX = {name: i for i, name in enumerate(tm.AUX_NAMES)}
+_ROW0 = np.zeros(1, dtype=np.int64)  # the single env is row 0 of its step arrays
 
 
 def _obs_layout(points: int) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
@@ -304,15 +306,52 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         self._renderer = None
         self._history: deque = deque(maxlen=2000)  # (t, LTR, r / r_lim) for the render strip
         self._done = False
-        self._x = np.zeros((1, tm.N_STATES))
-        self._u = np.zeros((1, 3))
-        self._aux = np.zeros((1, tm.N_AUX))
+        # The step's arrays (one row: this env) and configuration, shared with the native
+        # vector env through the compiled step kernel (truck_step.py).
+        self._rows = TruckRows.zeros(1)
+        nom = self.model.nominal
+        self._step_cfg = TruckStepConfig(
+            dt=self.dt,
+            h=self._h,
+            n_sub=self._nsub,
+            delta_r_max=self.delta_r_max,
+            brake_torque_max=self.brake_torque_max,
+            rollover_lift_time=self.rollover_lift_time,
+            max_lateral_error=self.max_lateral_error,
+            preview_stride=self.preview_stride,
+            preview_points=self.preview_points,
+            obs_low=low,
+            obs_high=high,
+            nominal=np.array([nom.mu, nom.g, nom.v_min]),
+            weights=self.cost.as_vector(),
+        )
 
     # ------------------------------------------------------------------ helpers
     @property
     def max_steps(self) -> int:
         """Steps in the scenario's horizon (15 s / dt for the paper); the env truncates there."""
         return self._max_steps if self.scenario else 0
+
+    # views of the step's row arrays (renderer, controllers' helpers, tests)
+    @property
+    def _x(self) -> np.ndarray:
+        return self._rows.X
+
+    @property
+    def _u(self) -> np.ndarray:
+        return self._rows.U
+
+    @property
+    def _aux(self) -> np.ndarray:
+        return self._rows.AUX
+
+    @property
+    def _P(self) -> np.ndarray:
+        return self._rows.P
+
+    @property
+    def _k(self) -> int:
+        return int(self._rows.K[0])
 
     @property
     def state(self) -> np.ndarray:
@@ -361,78 +400,6 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         self._df_grid = sc.delta_f(t)
         self._d_grid = np.ascontiguousarray(sc.disturbance(t, self._true_params))
 
-    def _update_aux(self) -> None:
-        tm._deriv_batch(
-            self._x,
-            self._u,
-            self._d_grid[self._k : self._k + 1],
-            self._P,
-            np.empty_like(self._x),
-            self._aux,
-        )
-
-    def _obs(self) -> np.ndarray:
-        x, a, k = self._x[0], self._aux[0], self._k
-        yref_now = self._yref_grid[k]
-        pv = k + self.preview_stride * np.arange(1, self.preview_points + 1)
-        vx = x[0]
-        base = [
-            vx,
-            x[1],
-            x[5],
-            (x[4] + math.pi) % (2 * math.pi) - math.pi,
-            x[6],
-            x[7],
-            a[_AUX["a_y"]],
-            a[_AUX["ltr_dynamic"]],
-            x[3] - yref_now,
-            self._df_grid[k],
-            self.model.nominal.yaw_rate_limit(vx),
-            *self._prev_action,
-        ]
-        obs = np.concatenate([base, self._yref_grid[pv] - x[3], self._df_grid[pv]]).astype(
-            np.float32
-        )
-        clipped = np.clip(obs, self._obs_low, self._obs_high)
-        self._obs_clipped = int(np.count_nonzero(clipped != obs))
-        return clipped
-
-    def _info(self, action_clipped: int = 0) -> dict[str, float]:
-        x, a = self._x[0], self._aux[0]
-        fz = a[0:4]
-        lifted = fz <= 0.0
-        info = {
-            "t": self.time,
-            "ltr": float(a[_AUX["ltr_dynamic"]]),
-            "ltr_force": float(a[_AUX["ltr_force"]]),
-            "lateral_error": float(x[3] - self._yref_grid[self._k]),
-            "y": float(x[3]),
-            "y_ref": float(self._yref_grid[self._k]),
-            "yaw_rate": float(x[5]),
-            "yaw_rate_limit": float(self._true_params.yaw_rate_limit(x[0])),
-            "a_y": float(a[_AUX["a_y"]]),
-            "roll_angle": float(x[6]),
-            "speed": float(x[0]),
-            "delta_f": float(self._df_grid[self._k]),
-            "delta_r": float(self._u[0, 0]),
-            "brake_torque_rl": float(self._u[0, 1]),
-            "brake_torque_rr": float(self._u[0, 2]),
-            "wheel_lift_fl": float(lifted[0]),
-            "wheel_lift_fr": float(lifted[1]),
-            "wheel_lift_rl": float(lifted[2]),
-            "wheel_lift_rr": float(lifted[3]),
-            "side_lifted": float((lifted[0] and lifted[2]) or (lifted[1] and lifted[3])),
-            "lift_time": float(self._lift_time),
-            "rollover": 0.0,
-            "road_departure": 0.0,
-            "stalled": 0.0,
-            "action_clipped": float(action_clipped),
-            "action_clipped_total": float(self._clipped_total),
-            "obs_clipped": float(self._obs_clipped),
-            "stage_cost": float(self._last_cost),
-        }
-        return info
-
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -447,24 +414,23 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         self._max_steps = episode_steps(f"{ENV_ID} scenario", self.scenario.duration, self.dt)
         self._true_params = self._sample_params()
         self.model.set_true(self._true_params)
-        self._P = np.ascontiguousarray(self._true_params.to_array()[None, :])
         self._precompute_signals()
-        self._k = 0
-        self._x = np.ascontiguousarray(
-            tm.initial_state(self.scenario.v0, self._true_params)[None, :]
+        self._rows.start(
+            0,
+            tm.initial_state(self.scenario.v0, self._true_params),
+            self._true_params.to_array(),
+            self._d_grid,
+            self._yref_grid,
+            self._df_grid,
+            self._max_steps,
+            self._max_steps,
         )
-        self._u = np.zeros((1, 3))
-        self._prev_action = np.zeros(3)
-        self._lift_time = 0.0
-        self._clipped_total = 0
-        self._last_cost = 0.0
+        obs, info = observe_rows(self._rows, _ROW0, self._step_cfg)
         self._done = False
-        self._update_aux()
-        obs = self._obs()
         self._record_history()
         if self.render_mode == "human":
             self.render()
-        return obs, self._info()
+        return obs[0], dict(zip(INFO_KEYS, info[0].tolist(), strict=True))
 
     def step(self, action):
         if self.scenario is None:
@@ -474,66 +440,24 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
                 f"{ENV_ID}: the episode has ended (terminated or truncated at the scenario's end, "
                 f"t = {self.time:.2f} s); call reset()"
             )
-        a, n_clipped = check_action(ENV_ID, action, (3,))
-        self._clipped_total += n_clipped
-        brake = np.maximum(a[1:], 0.0)
-        u_new = np.array(
-            [
-                [
-                    a[0] * self.delta_r_max,
-                    brake[0] * self.brake_torque_max,
-                    brake[1] * self.brake_torque_max,
-                ]
-            ]
+        check_action(ENV_ID, action, (3,))  # shape and finiteness; the kernel clips and counts
+        obs, info, reward, term, trunc = step_rows(
+            self._rows, np.asarray(action, dtype=np.float64)[None, :], _ROW0, self._step_cfg, ENV_ID
         )
-        du = u_new[0] - self._u[0]
-        self._u = u_new
-        tm._rk4_batch(
-            self._x, self._u, self._d_grid[self._k : self._k + 1], self._P, self._h, self._nsub
-        )
-        self._k += 1
-        self._prev_action = np.array([a[0], brake[0], brake[1]])
-        if not np.all(np.isfinite(self._x)):
-            raise FloatingPointError(
-                f"{ENV_ID}: plant state became non-finite at t = {self.time:.3f} s: {self._x[0]}"
-            )
-        self._update_aux()
-        obs = self._obs()
-
-        aux = self._aux[0]
-        ltr = float(aux[_AUX["ltr_dynamic"]])
-        lat_err = float(self._x[0, 3] - self._yref_grid[self._k])
-        r_w = self._true_params.r_w
-        cost = self.cost.stage_cost(
-            lat_err, ltr, du[0], du[1] / r_w, du[2] / r_w, self._u[0, 1] / r_w, self._u[0, 2] / r_w
-        )
-        self._last_cost = cost
-        fz = aux[0:4]
-        side_lifted = (fz[0] <= 0 and fz[2] <= 0) or (fz[1] <= 0 and fz[3] <= 0)
-        self._lift_time = self._lift_time + self.dt if side_lifted else 0.0
-        reward = -min(
-            cost / self.cost.cost_scale, self.cost.cost_cap
-        ) - self.cost.lift_penalty * float(side_lifted)
-
-        rollover = side_lifted and self._lift_time >= self.rollover_lift_time - 1e-9
-        departure = abs(lat_err) > self.max_lateral_error
-        stalled = self._x[0, 0] < 2.0
-        terminated = bool(rollover or departure or stalled)
-        if terminated:
-            remaining = max(self.max_steps - self._k, 0)
-            reward -= self.cost.max_step_penalty * remaining
+        terminated, truncated = bool(term[0]), bool(trunc[0])
         # The env ends the episode at the scenario's end itself (it has precomputed the signals
-        # up to there), with or without a TimeLimit wrapper.
-        truncated = not terminated and self._k >= self._max_steps
+        # up to there), with or without a TimeLimit wrapper: TRUNC_STEPS = the scenario's steps.
         self._done = terminated or truncated
-        info = self._info(n_clipped)
-        info["rollover"] = float(rollover)
-        info["road_departure"] = float(departure)
-        info["stalled"] = float(stalled)
         self._record_history()
         if self.render_mode == "human":
             self.render()
-        return obs, float(reward), terminated, truncated, info
+        return (
+            obs[0],
+            float(reward[0]),
+            terminated,
+            truncated,
+            dict(zip(INFO_KEYS, info[0].tolist(), strict=True)),
+        )
 
     def _record_history(self) -> None:
         """Append (t, LTR, ψ̇ / ψ̇_lim) to the history strip the renderer draws (every step, so

@@ -34,25 +34,46 @@ distance-based Eq. (2).
 
 Controller II (``stable=False``, spec §4.4): fixed scalar gains c1 = p11 = p12,
 c2 = p21 = p22 and fixed ϑ_a, ϑ_b; no stability check.  The paper does not give its gains;
-:data:`CONTROLLER_II_GAINS` is calibrated as spec §4.4 asks (it leaves the yaw-rate boundary
-for the lane changers, see tests/test_flocking.py).
+:data:`CONTROLLER_II_GAINS` = (ϑ_a, ϑ_b, c1, c1, c2, c2) = (1, 1, 2, 2, 1, 1) is calibrated as
+spec §4.4 asks: on Platoon-v0's formation scenario it leaves the yaw-rate boundary for A, C and
+D (peaks 1.26, 1.54, 1.40 γ_max with the tracking MPC, measured) and converges faster than
+Controller I.
 
 Controller I (``stable=True``, spec §4.3, Algorithm 1): per-vehicle gains
-Λ_i = [ϑ_a, ϑ_b, p11, p12, p21, p22] ∈ [0.01, 2]^6.  Each step the roll-out with the current
-Λ_i is checked against the stability boundaries of spec §3:
+Λ_i = [ϑ_a, ϑ_b, p11, p12, p21, p22] ∈ [0.01, 2]^6, drawn uniformly at t = 0 from the planner's
+seeded generator (Algorithm 1 step 1).  Each step the roll-out with the current Λ_i is checked
+against the stability boundaries of spec §3:
 
-- yaw rate |γ| ≤ γ_max(v_x) = 0.85 · 0.4 g / v_x = 0.34 g / v_x (Eqs. 20–22), with γ_max at
-  the speed at the start of each predicted step;
+- yaw rate |γ| ≤ γ_max(v_x) = 0.85 · 0.4 g / v_x = 0.34 g / v_x (Eqs. 20–22), γ_max at the
+  predicted speed of the same step;
 - acceleration a_x,min ≤ ζ1 ≤ a_x,max (the per-step speed window, Eqs. 25–26 with the signs of
   spec §8 item 5), a_x,max = min(g √(μ² − 0.16), g l_r / h_g) = 6.79 m/s² (spec §8 item 4).
 
-If the roll-out is inside, Λ_i is kept; otherwise problem (30) is solved with SciPy's SLSQP from
-the current Λ_i: minimise J1 = Σ_k P1 (v_k − V_k)² + Q1 (γ_k − sgn(γ_k) γ_max,k)² (Eq. 28;
-sign-aware yaw target, spec §8 item 6; P1 = 1/(T a_x,max)², Q1 = 1/γ_max², spec §4.3) subject to
-the boundaries over the roll-out.  If (30) has no feasible point the Λ with the least violation
-is kept and the references are saturated to the boundaries (spec §4.3 "Gaps to fill").  At
-t = 0 Λ_i is drawn uniformly in the bounds (Algorithm 1 step 1) from the planner's seeded
-generator; ``initial_gains="upper"`` starts from the most aggressive corner instead.
+If the roll-out is inside, Λ_i is kept (step 3); otherwise problem (30) is solved (step 4) with
+SciPy's SLSQP from the current Λ_i, subject to the boundaries over the roll-out.  If (30) has
+no feasible point the Λ with the least violation is kept and the references are saturated to
+the boundaries (spec §4.3 "Gaps to fill").  The objective is J1 (Eq. 28) with P1 = 1/(T
+a_x,max)² (spec §4.3) and three choices the paper leaves open, each measured on Platoon-v0's
+formation scenario with the tracking MPC (CT = convergence time, criterion in
+:func:`formation_metrics`):
+
+1. **Q1 = 0** (``q1_weight``; Q1 is "not given", spec §5.2).  With the spec's suggestion
+   Q1 = 1/γ_max² and the sign-aware target sgn(γ)·γ_max (spec §8 item 6), J1 rewards yaw
+   rate for every vehicle: B and E, which need no lane change, were driven to 0.94 γ_max and the
+   string never settled laterally (0.85 m lateral error after 30 s).
+2. **A pull towards the most aggressive gains**, + κ Σ (Λ_j − 2)² with κ = 0.1
+   (``gain_pull``): Remark 3's intent ("push toward the most aggressive values that still
+   respect the boundaries") for the gains J1 does not see once Q1 = 0 (the lateral ones).
+3. **(30) is also solved every 20 steps (1 s) when the gains are inside** (``reoptimize``;
+   spec §1: the gains "are re-optimized online").  With the literal step-3 acceptance only, the
+   gains cut at the start of a lane change (when a 3.75 m lateral error makes any p12 > 0.17
+   leave the yaw bound within the 4-step roll-out) never recover: a 30 s run ended with an
+   18 m spacing error.  ``reoptimize="violation"`` gives the literal Algorithm 1.
+
+The lateral gains are further constrained to a damping ratio p22 ≥ 2 ζ_lat √p12, ζ_lat = 0.7
+(the lateral polynomial s² + p22 s + p12 of spec §2.1): otherwise J1 is lowered by p22 → 0.01,
+an undamped lateral loop (measured on the kinematic scenario: the lane changers swung ±1 m for
+30 s).
 
 Kinematic λ (spec §2.1, §8 item 7): the explicit-Euler planner is stable only for
 λ > T v / 2 (0.675 m at 27 m/s), hence λ = 0.9 m.
@@ -67,10 +88,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numba
 import numpy as np
 import scipy.optimize
+
+# SciPy's overloads reject plain callables under mypy; the calls below are the documented API.
+_minimize: Any = scipy.optimize.minimize
 
 __all__ = [
     "FlockingParams",
@@ -85,6 +110,7 @@ __all__ = [
     "bump",
     "action_phi",
     "near_identity",
+    "inverse_map",
     "flocking_eta",
     "simulate_kinematic",
     "KinematicRun",
@@ -99,12 +125,12 @@ GAIN_UPPER: float = 2.0
 #: §4.4 asks for gains more aggressive than Controller I's that leave the yaw boundary for A, C
 #: and D.  Calibrated on the kinematic scenario (tests/test_flocking.py) and the env.]
 CONTROLLER_II_GAINS: tuple[float, float, float, float, float, float] = (
-    1.5,
-    1.5,
-    1.5,
-    1.5,
-    1.5,
-    1.5,
+    1.0,  # ϑ_a
+    1.0,  # ϑ_b
+    2.0,  # c1 (= p11)
+    2.0,  # c1 (= p12)
+    1.0,  # c2 (= p21)
+    1.0,  # c2 (= p22)
 )
 
 
@@ -151,7 +177,9 @@ class FlockingParams:
     @property
     def ax_min(self) -> float:
         """a_x,min = max(−g √(μ² − 0.4²), −g l_f / h_g) < 0, m/s² (Eq. 25)."""
-        return max(-self.g * math.sqrt(self.mu**2 - self.ay_cap_g**2), -self.g * self.l_f / self.h_g)
+        return max(
+            -self.g * math.sqrt(self.mu**2 - self.ay_cap_g**2), -self.g * self.l_f / self.h_g
+        )
 
     @property
     def yaw_coeff(self) -> float:
@@ -204,6 +232,18 @@ def near_identity(
     S = np.stack([X + lam * c, Y + lam * s], axis=-1)
     W = np.stack([v * c - lam * w * s, v * s + lam * w * c], axis=-1)
     return S, W
+
+
+def inverse_map(
+    theta: np.ndarray, v: np.ndarray, w: np.ndarray, eta: np.ndarray, lam: float
+) -> np.ndarray:
+    """(ζ1, ζ2) (..., 2) with Ẇ = η (Eq. 11, first line sign-repaired, spec §2.1).
+
+    ζ1 = cos θ η1 + sin θ η2 + λω²,  ζ2 = (−sin θ η1 + cos θ η2)/λ − vω/λ.
+    """
+    c, s = np.cos(theta), np.sin(theta)
+    e1, e2 = eta[..., 0], eta[..., 1]
+    return np.stack([c * e1 + s * e2 + lam * w * w, (-s * e1 + c * e2) / lam - v * w / lam], -1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -328,9 +368,7 @@ def flocking_eta(
     W = np.ascontiguousarray(W, dtype=float)
     out = np.empty_like(S)
     for i in range(S.shape[0]):
-        out[i] = _eta_one(
-            i, S[i, 0], S[i, 1], W[i, 0], W[i, 1], S, W, int(pred[i]), gains[i], cfg
-        )
+        out[i] = _eta_one(i, S[i, 0], S[i, 1], W[i, 0], W[i, 1], S, W, int(pred[i]), gains[i], cfg)
     return out
 
 
@@ -392,6 +430,11 @@ class FlockingPlanner:
         initial_gains: Controller I's Λ at t = 0: ``"random"`` (Algorithm 1 step 1, uniform in
             the bounds), ``"upper"`` (all 2) or ``"fixed"`` (``fixed_gains``).
         seed: seed of the generator for the random initial gains.
+        reoptimize: Controller I: solve (30) every ``reoptimize`` steps even when the gains
+            are inside (int), every step (``"always"``) or only on a violation
+            (``"violation"``, the literal Algorithm 1); see the module docstring.
+        q1_weight: Controller I: Q1 of J1 in units of 1/γ_max² (0 by default, module doc).
+        gain_pull: Controller I: κ of the pull κ Σ (Λ_j − 2)² added to J1.
     """
 
     params: FlockingParams = field(default_factory=FlockingParams)
@@ -399,9 +442,9 @@ class FlockingPlanner:
     fixed_gains: tuple[float, ...] = CONTROLLER_II_GAINS
     initial_gains: str = "random"
     seed: int | None = 0
-    reoptimize: str | int = "violation"
-    q1_scale: float = 1.0
-    gain_pull: float = 0.0
+    reoptimize: str | int = 20
+    q1_weight: float = 0.0
+    gain_pull: float = 0.1
 
     def __post_init__(self) -> None:
         if self.initial_gains not in ("random", "upper", "fixed"):
@@ -461,9 +504,7 @@ class FlockingPlanner:
     ) -> np.ndarray:
         p = self.params
         out = np.empty((p.N_t, 4))
-        _rollout_one(
-            i, x0, So, Wo, int(self._pred[i]), gains, self._cfg, p.lam, p.T, p.N_t, out
-        )
+        _rollout_one(i, x0, So, Wo, int(self._pred[i]), gains, self._cfg, p.lam, p.T, p.N_t, out)
         return out
 
     def _margins(self, roll: np.ndarray) -> np.ndarray:
@@ -493,7 +534,7 @@ class FlockingPlanner:
         a_bound = np.where(z1 > 0, p.ax_max, p.ax_min)
         ev = (z1 - a_bound) / p.ax_max
         ew = (w - np.where(w >= 0, gmax, -gmax)) / gmax  # sign-aware target (spec §8 item 6)
-        return float(np.sum(ev * ev) + self.q1_scale * np.sum(ew * ew))
+        return float(np.sum(ev * ev) + self.q1_weight * np.sum(ew * ew))
 
     def _repair(
         self, i: int, x0: np.ndarray, So: np.ndarray, Wo: np.ndarray, lam0: np.ndarray
@@ -517,7 +558,7 @@ class FlockingPlanner:
 
         best, best_viol = lam0, _violation(cons(lam0))
         try:
-            res = scipy.optimize.minimize(
+            res = _minimize(
                 fun,
                 lam0,
                 method="SLSQP",
@@ -533,7 +574,7 @@ class FlockingPlanner:
             pass
         if best_viol > 0.0:
             # (30) infeasible from here: least violation (spec §4.3 "Gaps to fill")
-            res2 = scipy.optimize.minimize(
+            res2 = _minimize(
                 lambda g: _violation(cons(g)) ** 2, best, method="L-BFGS-B", bounds=bounds
             )
             cand = np.clip(res2.x, GAIN_LOWER, GAIN_UPPER)

@@ -503,6 +503,7 @@ class FlockingPlanner:
         self, i: int, x0: np.ndarray, So: np.ndarray, Wo: np.ndarray, gains: np.ndarray
     ) -> np.ndarray:
         p = self.params
+        assert self._pred is not None
         out = np.empty((p.N_t, 4))
         _rollout_one(i, x0, So, Wo, int(self._pred[i]), gains, self._cfg, p.lam, p.T, p.N_t, out)
         return out

@@ -245,3 +245,25 @@ def test_mpc_tracks_yaw_rate_and_keeps_slip_bound():
     _, _, alphas = _track(mpc, model, 23.0, 0.5, 60)
     assert np.abs(alphas).max() < math.radians(5.0) * 1.1
     assert np.abs(alphas).max() > math.radians(4.0)  # the bound is what limits it
+
+
+def test_formation_figures_are_written(kinematic_runs, tmp_path):
+    from vehgym.plots.platoon_formation import (
+        FormationTrace,
+        contiguous_spacings,
+        formation_figures,
+    )
+
+    traces = {
+        k: FormationTrace(
+            r.t, r.X, r.Y, r.v, r.w, tuple("ABCDE"), tuple(LANE_CHANGERS), (3.75, 0, -3.75), r.v_ref
+        )
+        for k, (r, _) in kinematic_runs.items()
+    }
+    paths = formation_figures(traces, tmp_path)
+    assert sorted(paths) == ["fig6", "fig7", "fig8", "fig9"]
+    for p in paths.values():
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
+    r = kinematic_runs["II"][0]
+    sp = contiguous_spacings(r.X, r.Y)
+    assert sp.shape == (r.t.size, 4) and sp[0, 0] == pytest.approx(np.hypot(10.0, 3.75))

@@ -119,6 +119,8 @@ class TrackingMPC:
             slack_l1=1e4,
             slack_l2=1e4,
             backend=d.backend,  # type: ignore[arg-type]
+            # 5x5 matrices: BLAS never threads them, and entering the limit costs ~30 us a solve
+            limit_blas_threads=False,
         )
         self.n_fallback = 0
         self.n_solves = 0

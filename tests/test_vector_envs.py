@@ -28,7 +28,8 @@ SHORT: dict[str, list[dict]] = {
     ],
     "WheelSlip-v0": [
         {"scenario": "random", "max_episode_steps": 40},
-        {"scenario": "random", "max_episode_steps": 400},
+        # half car: two wheels, front and rear on their own road segments
+        {"scenario": "random", "v0": 6.0, "max_episode_steps": 400, "model": "half-car"},
     ],
 }
 STEPS = 500

@@ -22,6 +22,7 @@ def _register() -> None:
         register(
             id="WheelSlip-v0",
             entry_point="vehgym.envs.wheel_slip:WheelSlipEnv",
+            vector_entry_point="vehgym.envs.wheel_slip_batch:WheelSlipVectorEnv",
             # 30 s at dt = 0.01 s: the longest stop (locked wheel on snow from 30 m/s) takes 23.5 s
             max_episode_steps=3000,
         )

@@ -64,6 +64,10 @@ class BatchCore(Protocol):
         """Every info entry of every sub-env as an array over sub-envs."""
         ...
 
+    # Optional: ``info_masks() -> dict[str, np.ndarray]``, for entries that only some sub-envs
+    # report at a step (e.g. WheelSlip's stopping distance, at the step that stops), a boolean
+    # array saying which.
+
 
 def check_batch_actions(env_id: str, actions: Any, n: int, shape: tuple[int, ...]) -> np.ndarray:
     """``actions`` as a float64 ``(n, *shape)`` array clipped to [-1, 1].
@@ -135,9 +139,10 @@ class BatchedVectorEnv(VectorEnv):
     def _info_dict(self, rows_reset: np.ndarray | None = None) -> dict[str, Any]:
         info: dict[str, Any] = {}
         reset_keys = set(self.core.reset_info_keys)
+        partial = self.core.info_masks() if hasattr(self.core, "info_masks") else {}
         for key, value in self.core.infos().items():
             info[key] = value
-            mask = np.ones(self.num_envs, dtype=bool)
+            mask = partial[key].copy() if key in partial else np.ones(self.num_envs, dtype=bool)
             if rows_reset is not None and key not in reset_keys:
                 mask[rows_reset] = False
             info["_" + key] = mask
@@ -198,9 +203,7 @@ class BatchedVectorEnv(VectorEnv):
             final_info = self._info_dict()
             for k in list(final_info):
                 if k.startswith("_"):
-                    final_info[k] = done.copy()
-                else:
-                    final_info[k] = final_info[k].copy()
+                    final_info[k] = final_info[k] & done
             self._reset(rows, None)
             info = self._info_dict(rows)
             info["final_obs"], info["_final_obs"] = final_obs, done.copy()

@@ -31,6 +31,16 @@ Constraints::
     du_min <= du[j] <= du_max                       j = 0..Hc-1          (hard)
     u_min[k] <= u[k] <= u_max[k]                    k = 0..Hc-1          (hard)
     y_min - s_i <= y_i[k] <= y_max + s_i,  s >= 0   k = 1..Hp, output i  (soft)
+    F (x[Hp] - c) <= g + s_T,  s_T >= 0             terminal set (soft; optional)
+
+Terminal ingredients (optional, for stabilising / recursively feasible designs): the output
+weight at the last step can be replaced by ``Q_terminal`` (e.g. the Riccati matrix P with
+``C = I``), and a polytopic terminal set ``{x : F (x - c) <= g}`` on the predicted *state*
+``x[Hp]`` can be imposed, with a per-solve centre ``c`` (default 0; e.g. a steady state that
+moves with a previewed disturbance).  The terminal rows share one slack ``s_T`` with the same
+exact-penalty weights as the output slacks.  ``R_du`` may be zero when ``R_u`` is positive
+definite (the condensed Hessian is then positive definite through ``R_u``): that is plain
+input-weighted MPC written in move variables.
 
 Slack formulation (design choice): **one nonnegative slack per constrained output, shared by
 all Hp prediction steps and by the lower and upper bound of that output.**  The slack thus
@@ -366,6 +376,11 @@ class MPCConfig:
         y_min, y_max: soft output bounds (ny,); only the finite sides get constraints.
         slack_l1: linear (exact-penalty) slack weight, >= 0 [1/unit(y)].
         slack_l2: quadratic slack weight, > 0 [1/unit(y)^2].
+        Q_terminal: optional (ny,) or (ny, ny) PSD weight on y[Hp] replacing Q at the last
+            prediction step (terminal cost).
+        terminal_F, terminal_g: optional terminal set ``F (x[Hp] - c) <= g`` on the predicted
+            state, F (nf, nx), g (nf,); soft with one shared slack (``slack_l1``/``slack_l2``).
+            The centre c is given per solve (``terminal_center``, default 0).
         backend: ``"daqp"`` (default; dual active set, dense, hot-started, exact to
             rounding and ~10x faster at these sizes) or ``"osqp"`` (ADMM, warm-started,
             plus our KKT polish).
@@ -407,6 +422,9 @@ class MPCConfig:
     y_max: ArrayLike | None = None
     slack_l1: float = 1e4
     slack_l2: float = 1e2
+    Q_terminal: ArrayLike | None = None
+    terminal_F: ArrayLike | None = None
+    terminal_g: ArrayLike | None = None
     backend: Literal["osqp", "daqp"] = "daqp"
     eps_abs: float = 1e-6
     eps_rel: float = 1e-6
@@ -442,7 +460,12 @@ class MPCConfig:
             if (strict and v <= lo) or v < lo:
                 raise ValueError(f"{name} must be {'>' if strict else '>='} {lo}, got {v!r}")
             object.__setattr__(self, name, float(v))
+        if (self.terminal_F is None) != (self.terminal_g is None):
+            raise ValueError("terminal_F and terminal_g must be given together")
         for name in (
+            "Q_terminal",
+            "terminal_F",
+            "terminal_g",
             "Q",
             "R_du",
             "R_u",
@@ -486,6 +509,8 @@ class MPCSolution:
         iterations: solver iterations (ADMM iterations / active-set changes).
         used_fallback: True if U is the fallback plan, not a QP solution.
         cost: objective J of the returned plan (including the slack penalty).
+        terminal_slack: largest terminal-set violation ``max(F (x[Hp] - c) - g, 0)`` of the
+            returned plan (0 without a terminal set).
     """
 
     u0: np.ndarray
@@ -498,6 +523,7 @@ class MPCSolution:
     iterations: int
     used_fallback: bool
     cost: float
+    terminal_slack: float = 0.0
 
 
 @dataclass
@@ -827,12 +853,32 @@ class LinearMPC:
         if config.Q is None or config.R_du is None:
             raise ValueError("Q and R_du are required")
         Q = _weight_matrix("Q", config.Q, ny, positive_definite=False)
-        R_du = _weight_matrix("R_du", config.R_du, nu, positive_definite=True)
         R_u = (
             None
             if config.R_u is None
             else _weight_matrix("R_u", config.R_u, nu, positive_definite=False)
         )
+        # R_du may be PSD when R_u is PD: the Hessian then gets its curvature from R_u.
+        ru_pd = R_u is not None and float(np.linalg.eigvalsh(R_u).min()) > 1e-12 * max(
+            1.0, float(np.abs(R_u).max())
+        )
+        R_du = _weight_matrix("R_du", config.R_du, nu, positive_definite=not ru_pd)
+        Q_T = (
+            None
+            if config.Q_terminal is None
+            else _weight_matrix("Q_terminal", config.Q_terminal, ny, positive_definite=False)
+        )
+        if config.terminal_F is not None:
+            F_T = _matrix("terminal_F", config.terminal_F)
+            if F_T.shape[1] != nx or F_T.shape[0] < 1:
+                raise ValueError(f"terminal_F must have shape (nf>=1, {nx}), got {F_T.shape}")
+            g_T = np.array(config.terminal_g, dtype=float).reshape(-1)
+            if g_T.shape != (F_T.shape[0],) or not np.all(np.isfinite(g_T)):
+                raise ValueError(f"terminal_g must be finite with shape ({F_T.shape[0]},)")
+            self._F_T, self._g_T = F_T, g_T
+        else:
+            self._F_T, self._g_T = None, None
+        self._nt = 0 if self._F_T is None else 1
         self._u_ref_default = _bound_vector("u_ref", config.u_ref, nu, 0.0)
         if not np.all(np.isfinite(self._u_ref_default)):
             raise ValueError("u_ref must be finite")
@@ -861,12 +907,12 @@ class LinearMPC:
         ns = self._slack_outputs.size
         self._ns = ns
         n_du = Hc * nu
-        n = n_du + ns
+        n = n_du + ns + self._nt
         self._n_du, self._n = n_du, n
 
         ctx = _blas_single_thread() if config.limit_blas_threads else contextlib.nullcontext()
         with ctx:
-            self._condense(Q, R_du, R_u)
+            self._condense(Q, R_du, R_u, Q_T)
         self._build_constraints()
 
         H = self._H
@@ -916,7 +962,9 @@ class LinearMPC:
         return self._slack_outputs.copy()
 
     # ------------------------------------------------------------------ condensing
-    def _condense(self, Q: np.ndarray, R_du: np.ndarray, R_u: np.ndarray | None) -> None:
+    def _condense(
+        self, Q: np.ndarray, R_du: np.ndarray, R_u: np.ndarray | None, Q_T: np.ndarray | None
+    ) -> None:
         m = self._model
         A, B, C, Bd, Dd, e = m.A, m.B, m.C, m.Bd, m.Dd, m.e
         assert Bd is not None and Dd is not None and e is not None  # LinearModel defaults
@@ -956,7 +1004,9 @@ class LinearMPC:
         Gu1 = Gam @ ones  # (Hp*ny, nu)   dY/d(u_prev)
 
         Qbar = np.kron(np.eye(Hp), Q)
-        n_du, n, ns = self._n_du, self._n, self._ns
+        if Q_T is not None:
+            Qbar[(Hp - 1) * ny :, (Hp - 1) * ny :] = Q_T
+        n_du, n, ns = self._n_du, self._n, self._ns + self._nt
         H = np.zeros((n, n))
         H_du = Su.T @ Qbar @ Su + np.kron(np.eye(Hc), R_du)
         Ku = None
@@ -980,6 +1030,18 @@ class LinearMPC:
         self._Qbar = Qbar
         self._T = T
         self._f_slack = np.full(ns, self._cfg.slack_l1)
+        if self._F_T is not None:
+            # Terminal state x[Hp] = Wx [x0; u_prev; d] + gx + Sx dU (same parameter vector).
+            Apow = [np.eye(nx)]
+            for _ in range(Hp):
+                Apow.append(A @ Apow[-1])
+            Gx = np.hstack([Apow[Hp - 1 - i] @ B for i in range(Hp)])  # (nx, Hp*nu)
+            GxD = np.zeros((nx, (Hp + 1) * nd))
+            for i in range(Hp):
+                GxD[:, i * nd : (i + 1) * nd] = Apow[Hp - 1 - i] @ Bd
+            self._Wx = np.hstack([Apow[Hp], Gx @ ones, GxD])
+            self._gx = sum(Apow[Hp - 1 - i] @ e for i in range(Hp))
+            self._Sx = Gx @ T
 
     def _build_constraints(self) -> None:
         nu, ny, Hp, Hc, n_du, n, ns = (
@@ -1010,14 +1072,21 @@ class LinearMPC:
             A_hi[:, :n_du] = self._Su[hi_idx]
             cols = np.array([slack_col[int(i)] for i in np.tile(self._hi_out, Hp)])
             A_hi[np.arange(hi_idx.size), cols] = -1.0  # y - s <= y_max
-        self._A_gen = np.ascontiguousarray(np.vstack([A_u, A_lo, A_hi]))
+        blocks = [A_u, A_lo, A_hi]
+        if self._F_T is not None:
+            A_t = np.zeros((self._F_T.shape[0], n))
+            A_t[:, :n_du] = self._F_T @ self._Sx
+            A_t[:, n - 1] = -1.0  # F x[Hp] - s_T <= g + F c
+            blocks.append(A_t)
+        self._A_gen = np.ascontiguousarray(np.vstack(blocks))
         self._lo_idx, self._hi_idx = lo_idx, hi_idx
         self._n_urows = Hc * nu
 
         # Variable bounds are fixed: du bounds from the config, 0 <= s.
         big = BIG_BOUND
-        l_var = np.concatenate([np.tile(np.clip(self._du_min, -big, big), Hc), np.zeros(ns)])
-        u_var = np.concatenate([np.tile(np.clip(self._du_max, -big, big), Hc), np.full(ns, big)])
+        nsl = ns + self._nt
+        l_var = np.concatenate([np.tile(np.clip(self._du_min, -big, big), Hc), np.zeros(nsl)])
+        u_var = np.concatenate([np.tile(np.clip(self._du_max, -big, big), Hc), np.full(nsl, big)])
         m_gen = self._A_gen.shape[0]
         self._static_l = np.concatenate([l_var, np.full(m_gen, -big)])
         self._static_u = np.concatenate([u_var, np.full(m_gen, big)])
@@ -1025,9 +1094,13 @@ class LinearMPC:
         nur = Hc * nu
         self._sl_u = slice(n, n + nur)
         self._sl_lo = slice(n + nur, n + nur + lo_idx.size)
-        self._sl_hi = slice(n + nur + lo_idx.size, n + m_gen)
+        n_trow = 0 if self._F_T is None else self._F_T.shape[0]
+        self._sl_hi = slice(n + nur + lo_idx.size, n + m_gen - n_trow)
+        self._sl_t = slice(n + m_gen - n_trow, n + m_gen)
         self._l_tmpl, self._u_tmpl = self._static_l, self._static_u
-        self._f_tmpl = np.concatenate([np.zeros(n_du), self._f_slack])
+        self._f_tmpl = np.concatenate(
+            [np.zeros(n_du), self._f_slack, np.full(self._nt, self._cfg.slack_l1)]
+        )
         # Rate bounds as checked on a returned plan: rounding of u[k] - u[k-1] is tolerated.
         self._dmin_tol = np.tile(
             self._du_min - 1e-12 * (1.0 + np.abs(np.clip(self._du_min, -big, big))), (Hc, 1)
@@ -1199,8 +1272,10 @@ class LinearMPC:
             raise ValueError("u_ref_preview given but MPCConfig.R_u is None")
         return theta, u_prev, R.ravel(), uref
 
-    def _qp_vectors(self, theta, u_prev, rvec, uref, ulo, uhi, ylo, yhi):
-        """Linear cost f, constraint vectors l/u, free response Yfree and constant c0."""
+    def _qp_vectors(self, theta, u_prev, rvec, uref, ulo, uhi, ylo, yhi, tc=None):
+        """Linear cost f, constraint vectors l/u, free response Yfree and constant c0.
+
+        ``tc`` is the terminal-set centre (nx,) (None: the origin)."""
         Yfree = self._W @ theta
         Yfree += self._ge
         E = Yfree - rvec
@@ -1221,7 +1296,32 @@ class LinearMPC:
         # +/-inf per-solve output bounds mean "off": clip them to the finite BIG_BOUND
         l[slo] = np.maximum(np.minimum(ylo - Yfree[self._lo_idx], big), -big)
         u[shi] = np.maximum(np.minimum(yhi - Yfree[self._hi_idx], big), -big)
+        if self._F_T is not None:
+            xfree = self._Wx @ theta + self._gx
+            if tc is not None:
+                xfree = xfree - tc
+            u[self._sl_t] = self._g_T - self._F_T @ xfree
         return f, l, u, Yfree, c0
+
+    def _terminal_center(self, terminal_center: ArrayLike | None) -> np.ndarray | None:
+        if terminal_center is None:
+            return None
+        if self._F_T is None:
+            raise ValueError("terminal_center given but the config has no terminal set")
+        return self._vector("terminal_center", terminal_center, self._nx)
+
+    def terminal_state(
+        self, x0: ArrayLike, u_prev: ArrayLike, U: ArrayLike, d_preview: ArrayLike | None = None
+    ) -> np.ndarray:
+        """Predicted state x[Hp] (nx,) for a plan U (Hc, nu); needs a configured terminal set."""
+        if self._F_T is None:
+            raise ValueError("terminal_state needs a terminal set in the config")
+        theta, up, _, _ = self._parameters(
+            x0, u_prev, np.zeros((self._Hp, self._ny)), d_preview, None
+        )
+        U = np.asarray(U, dtype=float).reshape(self._Hc, self._nu)
+        dU = np.diff(np.vstack([up[None, :], U]), axis=0).ravel()
+        return self._Wx @ theta + self._gx + self._Sx @ dU
 
     # ------------------------------------------------------------------ public API
     def condensed_qp(
@@ -1233,12 +1333,14 @@ class LinearMPC:
         u_bounds: tuple[ArrayLike, ArrayLike] | None = None,
         y_bounds: tuple[ArrayLike, ArrayLike] | None = None,
         u_ref_preview: ArrayLike | None = None,
+        terminal_center: ArrayLike | None = None,
     ) -> CondensedQP:
         """The QP that :meth:`solve` would hand to the solver (arguments as in :meth:`solve`)."""
         theta, up, rvec, uref = self._parameters(x0, u_prev, r_preview, d_preview, u_ref_preview)
         ulo, uhi = self._input_bounds(u_bounds)
         ylo, yhi = self._output_bounds(y_bounds)
-        f, l, u, _, c0 = self._qp_vectors(theta, up, rvec, uref, ulo, uhi, ylo, yhi)
+        tc = self._terminal_center(terminal_center)
+        f, l, u, _, c0 = self._qp_vectors(theta, up, rvec, uref, ulo, uhi, ylo, yhi, tc)
         A = np.vstack([np.eye(self._n), self._A_gen])
         return CondensedQP(H=self._H.copy(), f=f, A=A, l=l, u=u, c0=c0)
 
@@ -1264,6 +1366,7 @@ class LinearMPC:
         u_bounds: tuple[ArrayLike, ArrayLike] | None = None,
         y_bounds: tuple[ArrayLike, ArrayLike] | None = None,
         u_ref_preview: ArrayLike | None = None,
+        terminal_center: ArrayLike | None = None,
     ) -> MPCSolution:
         """Solve one MPC step.
 
@@ -1282,6 +1385,8 @@ class LinearMPC:
                 bounds; each None, (ny,) or (Hp, ny) (row k-1 bounds y[k]).  Only outputs
                 with a finite bound of that side in the config may be finite here.
             u_ref_preview: optional (nu,) or (Hp, nu) input reference u_ref[0..Hp-1] for R_u.
+            terminal_center: optional (nx,) centre c of the terminal set ``F (x[Hp] - c) <= g``
+                (default the origin); only with a configured terminal set.
 
         Returns:
             :class:`MPCSolution`.  Never raises because of solver trouble (see fallback).
@@ -1294,9 +1399,10 @@ class LinearMPC:
         theta, up, rvec, uref = self._parameters(x0, u_prev, r_preview, d_preview, u_ref_preview)
         ulo, uhi = self._input_bounds(u_bounds)
         ylo, yhi = self._output_bounds(y_bounds)
+        tc = self._terminal_center(terminal_center)
         ctx = _blas_single_thread() if self._cfg.limit_blas_threads else contextlib.nullcontext()
         with ctx:
-            f, l, u, Yfree, c0 = self._qp_vectors(theta, up, rvec, uref, ulo, uhi, ylo, yhi)
+            f, l, u, Yfree, c0 = self._qp_vectors(theta, up, rvec, uref, ulo, uhi, ylo, yhi, tc)
             x_warm = None
             if (
                 self._cfg.warm_start
@@ -1344,7 +1450,13 @@ class LinearMPC:
             dU_plan = dU.ravel()
             Yvec = Yfree + self._Su @ dU_plan
             slack = self._slack_of(Yvec, ylo, yhi)
-            cost = self._cost(dU_plan, slack, f, c0)
+            t_slack = np.zeros(self._nt)
+            if self._F_T is not None:
+                # F x[Hp] - g - F c = F Sx dU - u_row  (u_row = g - F (xfree - c))
+                t_slack[0] = max(
+                    0.0, float(np.max(self._F_T @ (self._Sx @ dU_plan) - u[self._sl_t]))
+                )
+            cost = self._cost(dU_plan, np.concatenate([slack, t_slack]), f, c0)
         dt = time.perf_counter() - t0
 
         self._n_solves += 1
@@ -1363,6 +1475,7 @@ class LinearMPC:
             iterations=res.iterations,
             used_fallback=used_fallback,
             cost=cost,
+            terminal_slack=float(t_slack[0]) if self._nt else 0.0,
         )
 
     # ------------------------------------------------------------------ internals of solve

@@ -868,6 +868,8 @@ class LinearMPC:
             if config.Q_terminal is None
             else _weight_matrix("Q_terminal", config.Q_terminal, ny, positive_definite=False)
         )
+        self._F_T: np.ndarray | None
+        self._g_T: np.ndarray | None
         if config.terminal_F is not None:
             F_T = _matrix("terminal_F", config.terminal_F)
             if F_T.shape[1] != nx or F_T.shape[0] < 1:
@@ -1029,7 +1031,7 @@ class LinearMPC:
         self._Ku = None if Ku is None else np.ascontiguousarray(Ku)
         self._Qbar = Qbar
         self._T = T
-        self._f_slack = np.full(ns, self._cfg.slack_l1)
+        self._f_slack = np.full(self._ns, self._cfg.slack_l1)
         if self._F_T is not None:
             # Terminal state x[Hp] = Wx [x0; u_prev; d] + gx + Sx dU (same parameter vector).
             Apow = [np.eye(nx)]

@@ -47,7 +47,7 @@ def lp_max(c: np.ndarray, A: np.ndarray, b: np.ndarray) -> tuple[float, np.ndarr
         -np.asarray(c, float), A_ub=A, b_ub=b, bounds=(None, None), method="highs"
     )
     if res.status == 0:
-        return -float(res.fun), np.asarray(res.x, float), 0
+        return -float(res.fun or 0.0), np.asarray(res.x, float), 0
     if res.status == 2:
         return -math.inf, None, 2
     if res.status == 3:
@@ -340,7 +340,7 @@ class Polytope(SupportSet):
             import cdd
 
             mat = cdd.matrix_from_array(
-                np.hstack([P.b[:, None], -P.A]), rep_type=cdd.RepType.INEQUALITY
+                np.hstack([P.b[:, None], -P.A]).tolist(), rep_type=cdd.RepType.INEQUALITY
             )
             cdd.matrix_redundancy_remove(mat)
             M = np.array(mat.array, dtype=float)
@@ -373,7 +373,7 @@ class Polytope(SupportSet):
         if P.is_empty():
             return np.zeros((0, self.dim))
         mat = cdd.matrix_from_array(
-            np.hstack([P.b[:, None], -P.A]), rep_type=cdd.RepType.INEQUALITY
+            np.hstack([P.b[:, None], -P.A]).tolist(), rep_type=cdd.RepType.INEQUALITY
         )
         poly = cdd.polyhedron_from_matrix(mat)
         gen = np.array(cdd.copy_generators(poly).array, dtype=float)

@@ -99,9 +99,9 @@ class LateralMPCCore:
         fin = np.isfinite(sets.y_max)
         ylo = np.where(fin, -sets.stage_y_max, -np.inf)
         yhi = np.where(fin, sets.stage_y_max, np.inf)
-        self._y_bounds = (ylo, yhi)
         su = sets.stage_u_max[:, None]
-        self._u_bounds = (-su, su)
+        # fixed per-step (tube) bounds: validated once, not on every solve
+        self.mpc.set_default_bounds(u_bounds=(-su, su), y_bounds=(ylo, yhi))
         self._r = np.zeros((N, ny))
         self.last_solution: MPCSolution | None = None
 
@@ -121,8 +121,6 @@ class LateralMPCCore:
             args["u_prev"],
             self._r,
             g[:, None],
-            u_bounds=self._u_bounds,
-            y_bounds=self._y_bounds,
             terminal_center=self.sets.xbar * g[-1],
         )
         self.last_solution = sol
@@ -139,8 +137,6 @@ class LateralMPCCore:
             args["u_prev"],
             self._r,
             g[:, None],
-            u_bounds=self._u_bounds,
-            y_bounds=self._y_bounds,
             terminal_center=self.sets.xbar * g[-1],
         )
 

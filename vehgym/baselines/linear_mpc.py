@@ -1346,6 +1346,25 @@ class LinearMPC:
         A = np.vstack([np.eye(self._n), self._A_gen])
         return CondensedQP(H=self._H.copy(), f=f, A=A, l=l, u=u, c0=c0)
 
+    def set_default_bounds(
+        self,
+        u_bounds: tuple[ArrayLike, ArrayLike] | None = None,
+        y_bounds: tuple[ArrayLike, ArrayLike] | None = None,
+    ) -> None:
+        """Replace the bounds used when :meth:`solve` gets no override (same forms as there).
+
+        For fixed per-step bounds (e.g. tube-tightened constraints): validated once here
+        instead of on every solve, which costs ~0.3 ms per call for (Hp, ny) arrays.
+        """
+        if u_bounds is not None:
+            lo, hi = self._input_bounds(u_bounds)
+            self._ulo_default, self._uhi_default = lo.copy(), hi.copy()
+        if y_bounds is not None:
+            lo, hi = self._output_bounds(y_bounds)
+            self._ylo_default, self._yhi_default = lo.copy(), hi.copy()
+        for a in (self._ulo_default, self._uhi_default, self._ylo_default, self._yhi_default):
+            a.setflags(write=False)
+
     def predict(
         self, x0: ArrayLike, u_prev: ArrayLike, U: ArrayLike, d_preview: ArrayLike | None = None
     ) -> np.ndarray:

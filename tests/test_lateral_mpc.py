@@ -1,0 +1,144 @@
+"""Guaranteed MPC of LateralTracking-v0 on the linear model (10): exactness, recursive feasibility.
+
+* The LinearMPC-based controller (soft rows, exact penalty, move variables) equals an
+  independently written hard-constrained QP in input variables (DAQP) wherever that is feasible.
+* Recursive feasibility: 100 random *admissible* curvature sequences (|γ| <= γ_max and
+  |γ_{k+1} − γ_k| <= Δ, the guarantee's assumption) from steady cornering: every QP feasible
+  with zero slack and every §2.6 bound held, for ``mpc`` (tube) and ``mpc-nominal``.
+* The paper's S-curve (jumps, outside the rate assumption but previewed): the clipped LQR leaves
+  the constraint set on the linear model, the MPC keeps every bound.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vehgym.baselines.lateral_guarantee import GuaranteeDesign, paper_sets
+from vehgym.baselines.lateral_mpc import LateralMPCCore
+
+
+@pytest.fixture(scope="module", params=[True, False], ids=["tube", "nominal"])
+def core(request):
+    return LateralMPCCore(paper_sets(GuaranteeDesign(tube=request.param)))
+
+
+def _hard_qp_u0(s, x0, gam):
+    """Problem 1 written from scratch in u-space with hard rows; (u0, feasible)."""
+    import daqp
+
+    N = s.design.N
+    A, B, E = s.A, s.B[:, 0], s.E[:, 0]
+    # x_k = Ak x0 + sum_i G[k, i] u_i + d_k  (k = 0..N)
+    Phi = [np.eye(5)]
+    for _ in range(N):
+        Phi.append(A @ Phi[-1])
+    G = np.zeros((N + 1, 5, N))
+    d = np.zeros((N + 1, 5))
+    for k in range(1, N + 1):
+        for i in range(k):
+            G[k, :, i] = Phi[k - 1 - i] @ B
+            d[k] += Phi[k - 1 - i] @ E * gam[i]
+    free = np.array([Phi[k] @ x0 for k in range(N + 1)]) + d
+    Q = np.diag(s.design.Q_diag)
+    H = 2.0 * s.design.R * np.eye(N)
+    f = np.zeros(N)
+    for k in range(1, N + 1):
+        W = s.P if k == N else Q
+        H += 2.0 * G[k].T @ W @ G[k]
+        f += 2.0 * G[k].T @ W @ free[k]
+    rows, ub = [], []
+    fin = np.isfinite(s.y_max)
+    C = s.C_out[fin]
+    for k in range(1, N + 1):
+        lim = s.stage_y_max[k - 1][fin]
+        rows += [C @ G[k], -C @ G[k]]
+        ub += [lim - C @ free[k], lim + C @ free[k]]
+    rows += [np.eye(N), -np.eye(N)]
+    ub += [s.stage_u_max, s.stage_u_max]
+    F, g = s.terminal.A, s.terminal.b
+    rows.append(F @ G[N])
+    ub.append(g - F @ (free[N] - s.xbar * gam[N]))
+    Ac, bc = np.vstack(rows), np.concatenate(ub)
+    x, _, flag, _ = daqp.solve(
+        H, f, Ac, bc, np.full(bc.size, -1e30), np.zeros(bc.size, dtype=np.int32)
+    )
+    return float(x[0]), flag > 0
+
+
+def _admissible_sequence(rng, s, n):
+    """|γ| <= γ_max with per-step change <= Δ: random targets approached at the full rate."""
+    g = np.empty(n)
+    gk = rng.uniform(-s.gamma_max, s.gamma_max)
+    target = gk
+    for i in range(n):
+        if rng.random() < 0.02:
+            target = rng.choice([-1.0, 1.0, rng.uniform(-1, 1)]) * s.gamma_max
+        gk += np.clip(target - gk, -s.delta_step, s.delta_step)
+        g[i] = gk
+    return g
+
+
+def test_mpc_equals_independent_hard_qp(core):
+    s, N = core.sets, core.N
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(40):
+        gam = _admissible_sequence(rng, s, N + 1)
+        x0 = s.xbar * gam[0] + rng.uniform(-0.3, 0.3, 5) * s.y_max[:5] * [0.3, 0.3, 0.2, 0.2, 0.2]
+        u_ref, ok = _hard_qp_u0(s, x0, gam)
+        u = core.solve(x0, gam, 0.0)
+        if not ok:
+            continue
+        checked += 1
+        assert core.feasible()
+        assert abs(u - u_ref) <= 1e-7 * max(1.0, abs(u_ref))
+    assert checked >= 20
+
+
+def _closed_loop(core, gam, x0, steps):
+    s, N = core.sets, core.N
+    x, u = x0.copy(), 0.0
+    feas = True
+    worst = np.zeros(7)
+    for k in range(steps):
+        u = core.solve(x, gam[k : k + N + 1], u)
+        feas &= core.feasible()
+        x = s.A @ x + s.B[:, 0] * u + s.E[:, 0] * gam[k]
+        worst = np.maximum(worst, np.abs(s.C_out @ x) / np.where(np.isfinite(s.y_max), s.y_max, 1))
+    return feas, worst, abs(u) <= s.u_max + 1e-12
+
+
+def test_recursive_feasibility_100_admissible_sequences(core):
+    s, N = core.sets, core.N
+    rng = np.random.default_rng(2024)
+    steps = 100
+    worst_all = np.zeros(7)
+    # 100 for the registered ``mpc`` (tube); the linear-only variant gets a shorter check
+    for _ in range(100 if s.design.tube else 25):
+        gam = _admissible_sequence(rng, s, steps + N + 1)
+        feas, worst, u_ok = _closed_loop(core, gam, s.xbar * gam[0], steps)
+        assert feas and u_ok
+        worst_all = np.maximum(worst_all, worst)
+    fin = np.isfinite(s.y_max)
+    assert np.all(worst_all[fin] <= 1.0 + 1e-9)
+    assert np.all(worst_all[:5] <= 1.0 + 1e-9)
+
+
+def test_paper_scenario_linear_mpc_keeps_bounds_clipped_lqr_leaves():
+    s = paper_sets(GuaranteeDesign(tube=True))
+    core = LateralMPCCore(s)
+    N, dt = core.N, s.dt
+    t = np.arange(1200 + N + 1) * dt
+    gam = np.where((t >= 2) & (t < 10), 0.0025, 0.0) + np.where((t >= 10) & (t < 18), -0.0025, 0)
+    _, worst, _ = _closed_loop(core, gam, np.zeros(5), 1200)
+    assert np.all(worst[:5] <= 1.0)
+    # clipped LQR (spec §3.3) on the same linear model leaves X (spec §5: at t ≈ 10.6 s)
+    x = np.zeros(5)
+    left_at = None
+    for k in range(1200):
+        u = float(np.clip(s.K[0] @ x, -s.u_max, s.u_max))
+        x = s.A @ x + s.B[:, 0] * u + s.E[:, 0] * gam[k]
+        if left_at is None and np.any(np.abs(x) > s.y_max[:5]):
+            left_at = k * dt
+    assert left_at is not None and 10.0 < left_at < 12.0

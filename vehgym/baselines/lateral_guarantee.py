@@ -102,7 +102,7 @@ __all__ = [
 ]
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
-_VERSION = "1"
+_VERSION = "3"
 _MEMORY: dict[str, LateralSets] = {}
 
 
@@ -182,6 +182,7 @@ class LateralSets:
     stage_u_max: np.ndarray  # (N,)
     terminal: Polytope  # O, in x̃
     terminal_admissible: Polytope  # the constraint set O was computed in
+    filter_set: Polytope  # safety-filter set: MRPI for x̄[−Δ, Δ] ⊕ W_nl (one-step mismatch)
     converged: bool
     empty: bool
     k_star: int
@@ -192,6 +193,14 @@ class LateralSets:
     @property
     def A_cl(self) -> np.ndarray:
         return self.A + self.B @ self.K
+
+    @property
+    def filter_disturbance(self) -> Zonotope:
+        """The disturbance set the safety-filter set is robust to: x̄·[−Δ, Δ] ⊕ W_nl."""
+        W = Zonotope.segment(self.xbar, self.delta_step)
+        if np.any(self.eps > 0):
+            W = W + Zonotope.box(-self.eps, self.eps)
+        return W
 
     @property
     def terminal_disturbance(self) -> Zonotope:
@@ -218,6 +227,8 @@ class LateralSets:
             "terminal_g": self.terminal.b.tolist(),
             "admissible_F": self.terminal_admissible.A.tolist(),
             "admissible_g": self.terminal_admissible.b.tolist(),
+            "filter_F": self.filter_set.A.tolist(),
+            "filter_g": self.filter_set.b.tolist(),
             "converged": self.converged,
             "empty": self.empty,
             "k_star": self.k_star,
@@ -261,8 +272,8 @@ def one_step_mismatch(
     |γ| <= gamma_max, curvature ramps |dγ/ds| <= rate_max within the step.
 
     The plant is :func:`vehgym.models.lateral.step_batch` (the env's own integrator), started
-    at s = 0 on a path with curvature γ0 + ρ s; the linear prediction holds γ0 (what the MPC's
-    preview gives for the step).  Candidates: the vertices of ``region`` and ``n_random``
+    at s = 0 on a path with curvature γ0 + ρ s; the linear prediction holds the mean curvature
+    over the step's nominal arc length v_x T_s (what the env's preview gives the MPC).  Candidates: the vertices of ``region`` and ``n_random``
     uniform points in it, each with u ∈ {−u_max, 0, u_max} (vertices) or uniform (random
     points), γ0 on a 9-point grid, ρ ∈ {−rate_max, 0, rate_max}.
     """
@@ -291,7 +302,8 @@ def one_step_mismatch(
         for rho in (-rate_max, 0.0, rate_max):
             path = (np.array([0.0]), np.array([g0]), np.array([rho]))
             xn = step_batch(X6, U[:, None], v_x, Pp, path, lin.dt)[:, :5]
-            xl = lin.step(X, U, g0)
+            # the env's preview gives the mean curvature over the step (arc length v_x T_s)
+            xl = lin.step(X, U, g0 + 0.5 * rho * v_x * lin.dt)
             worst = np.maximum(worst, np.abs(xn - xl).max(axis=0))
     return worst
 
@@ -375,6 +387,15 @@ def design_sets(
     if W_nl is not None:
         W_T = W_T + W_nl.linear_map(np.linalg.matrix_power(A_cl, N))
     res = max_robust_invariant_set(A_cl, Y_T, W_T, record_volume=record_volume)
+    # Safety-filter set: one step at a time, so the full one-step mismatch W_nl (not A_K^N W_nl)
+    # and no tube tightening: x̃ in X_adm ⊖ x̄Γ, K x̃ in U, robust to x̄[−Δ, Δ] ⊕ W_nl.
+    if W_nl is None:
+        filt = res.set
+    else:
+        Y_f = X_adm.pontryagin_difference(Gam)
+        Y_f = admissible_set(Y_f, K, U) if design.input_rows else Y_f
+        W_f = Zonotope.segment(xbar, delta_step) + W_nl
+        filt = max_robust_invariant_set(A_cl, Y_f, W_f).set
     vol_X = float(np.prod(2 * x_max))
     records = [
         {
@@ -409,6 +430,7 @@ def design_sets(
         stage_u_max=stage_u,
         terminal=res.set,
         terminal_admissible=Y_T.normalized(),
+        filter_set=filt,
         converged=res.converged,
         empty=res.empty,
         k_star=res.k_star,
@@ -449,6 +471,7 @@ def _from_json(data: dict[str, Any], params, constraints, v_x, dt) -> LateralSet
         terminal_admissible=Polytope(
             np.array(data["admissible_F"]), np.array(data["admissible_g"])
         ),
+        filter_set=Polytope(np.array(data["filter_F"]), np.array(data["filter_g"])),
         converged=bool(data["converged"]),
         empty=bool(data["empty"]),
         k_star=int(data["k_star"]),

@@ -1,0 +1,101 @@
+"""Safety filter (vehgym.safety) on LateralTracking-v0's linear model and sets.
+
+* The DAQP projection equals the closed-form interval projection (one input: the safe inputs
+  are an interval), an independent oracle.
+* A uniformly random policy, filtered, never leaves the filter set over 50 episodes of
+  admissible curvature (0 exits), every QP is feasible, and the intervention rate is reported;
+  unfiltered, the same policy leaves it (so the check can fail).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vehgym.baselines.lateral_guarantee import GuaranteeDesign, paper_sets
+from vehgym.safety import SafetyFilter
+
+
+def _filter(s):
+    S = s.filter_set
+    margin = np.abs(S.A * s.eps[None, :]).sum(axis=1)
+    return SafetyFilter(s.A, s.B, S.A, S.b, [-s.u_max], [s.u_max], E=s.E, margin=margin, K=s.K)
+
+
+def _admissible_sequence(rng, s, n):
+    g = np.empty(n)
+    gk = rng.uniform(-s.gamma_max, s.gamma_max)
+    target = gk
+    for i in range(n):
+        if rng.random() < 0.02:
+            target = rng.uniform(-1, 1) * s.gamma_max
+        gk += np.clip(target - gk, -s.delta_step, s.delta_step)
+        g[i] = gk
+    return g
+
+
+@pytest.fixture(scope="module", params=[True, False], ids=["tube", "nominal"])
+def sets(request):
+    return paper_sets(GuaranteeDesign(tube=request.param))
+
+
+def test_daqp_projection_equals_interval_projection(sets):
+    s = sets
+    f = _filter(s)
+    rng = np.random.default_rng(0)
+    V = s.filter_set.vertices()
+    n_int = 0
+    for _ in range(300):
+        lam = rng.dirichlet(np.ones(V.shape[0]) * 0.3)
+        g0 = rng.uniform(-1, 1) * s.gamma_max
+        g1 = g0 + rng.uniform(-1, 1) * s.delta_step
+        x = lam @ V + s.xbar * g0
+        u_des = rng.uniform(-2, 2) * s.u_max
+        res = f.filter(x, [u_des], d=[g0], center=s.xbar * g0, center_next=s.xbar * g1)
+        assert res.feasible
+        # oracle: {u : FB u <= r} ∩ [-u_max, u_max] is an interval; project onto it
+        r = f.safe_rhs(x, [g0], s.xbar * g1)
+        b = f.FB[:, 0]
+        hi = min(s.u_max, np.min(r[b > 1e-14] / b[b > 1e-14]))
+        lo = max(-s.u_max, np.max(r[b < -1e-14] / b[b < -1e-14]))
+        assert lo <= hi + 1e-12
+        assert res.u[0] == pytest.approx(np.clip(u_des, lo, hi), abs=1e-9)
+        n_int += res.intervened
+    assert n_int > 30
+
+
+def _episodes(s, filtered, n_ep=50, steps=200, seed=7):
+    f = _filter(s)
+    rng = np.random.default_rng(seed)
+    exits = 0
+    for _ in range(n_ep):
+        gam = _admissible_sequence(rng, s, steps + 1)
+        x = s.xbar * gam[0]
+        for k in range(steps):
+            u_des = rng.uniform(-1, 1) * s.u_max
+            if filtered:
+                res = f.filter(
+                    x, [u_des], d=[gam[k]], center=s.xbar * gam[k], center_next=s.xbar * gam[k + 1]
+                )
+                assert res.feasible
+                u = res.u[0]
+            else:
+                u = u_des
+            x = s.A @ x + s.B[:, 0] * u + s.E[:, 0] * gam[k]
+            if not f.contains(x, s.xbar * gam[k + 1], tol=1e-9):
+                exits += 1
+                break
+    return exits, f.stats()
+
+
+def test_random_policy_with_filter_never_leaves_the_set(sets):
+    exits, st = _episodes(sets, filtered=True)
+    assert exits == 0
+    assert st["filter_infeasible"] == 0
+    assert 0.01 < st["filter_intervention_rate"] < 0.99
+    print(f"intervention rate {st['filter_intervention_rate']:.3f}")
+
+
+def test_random_policy_without_filter_leaves_the_set(sets):
+    exits, _ = _episodes(sets, filtered=False, n_ep=10)
+    assert exits >= 5

@@ -142,3 +142,36 @@ def test_paper_scenario_linear_mpc_keeps_bounds_clipped_lqr_leaves():
         if left_at is None and np.any(np.abs(x) > s.y_max[:5]):
             left_at = k * dt
     assert left_at is not None and 10.0 < left_at < 12.0
+
+
+def test_empc_equals_mpc_where_it_answers_and_reports_coverage():
+    from vehgym.baselines.explicit_mpc import ExplicitLaw
+    from vehgym.baselines.lateral_empc import law_key, law_path, pack_theta, parametric_qp
+
+    s = paper_sets(GuaranteeDesign(tube=True))
+    core = LateralMPCCore(s)
+    qp = parametric_qp(core)
+    stored = ExplicitLaw.load_active_sets(law_path(s), law_key(qp))
+    assert stored is not None, (
+        "stored explicit law is stale: python -m vehgym.baselines.lateral_empc build"
+    )
+    law = ExplicitLaw(qp, stored[0], stored[1], n_out=1)
+    rng = np.random.default_rng(99)  # held out: the law was built from seeds 0 and 12345
+    answered = total = 0
+    worst = 0.0
+    for _ in range(10):
+        gam = _admissible_sequence(rng, s, 200 + core.N + 1)
+        x, u = s.xbar * gam[0], 0.0
+        for k in range(200):
+            args = core.qp_arguments(x, gam[k : k + core.N + 1], u)
+            u_new = core.solve_args(args)
+            du, j = law.evaluate(pack_theta(args))
+            total += 1
+            if du is not None:
+                answered += 1
+                worst = max(worst, abs(u + du[0] - u_new))
+            u = u_new
+            x = s.A @ x + s.B[:, 0] * u + s.E[:, 0] * gam[k]
+    assert worst <= 1e-6
+    assert answered / total >= 0.9, answered / total
+    print(f"empc coverage {answered / total:.4f}, regions {law.n_regions}, max |Δu| {worst:.2e}")

@@ -158,6 +158,8 @@ class LateralMPC(Controller):
     (sets recomputed, or loaded from the cache, when any of them changes).
     """
 
+    env_ids = ("LateralTracking-v0",)
+
     def __init__(self, design: GuaranteeDesign | None = None, name: str = "mpc") -> None:
         super().__init__()
         self.design = design or GuaranteeDesign()

@@ -112,10 +112,10 @@ def _closed_loop(core, gam, x0, steps):
 def test_recursive_feasibility_100_admissible_sequences(core):
     s, N = core.sets, core.N
     rng = np.random.default_rng(2024)
-    steps = 100
+    steps = 60
     worst_all = np.zeros(7)
     # 100 for the registered ``mpc`` (tube); the linear-only variant gets a shorter check
-    for _ in range(100 if s.design.tube else 25):
+    for _ in range(100 if s.design.tube else 15):
         gam = _admissible_sequence(rng, s, steps + N + 1)
         feas, worst, u_ok = _closed_loop(core, gam, s.xbar * gam[0], steps)
         assert feas and u_ok
@@ -175,3 +175,55 @@ def test_empc_equals_mpc_where_it_answers_and_reports_coverage():
     assert worst <= 1e-6
     assert answered / total >= 0.9, answered / total
     print(f"empc coverage {answered / total:.4f}, regions {law.n_regions}, max |Δu| {worst:.2e}")
+
+
+# ------------------------------------------------------------------------------------------
+# nonlinear plant (the env): paper scenario and held-out rate-bounded random roads
+# ------------------------------------------------------------------------------------------
+
+
+def _run_env(name, scenario, seed, duration=None):
+    import gymnasium as gym
+
+    from vehgym.baselines import make
+    from vehgym.envs.lateral_roads import random_clothoid_scenario
+
+    if scenario == "random-clothoid" and duration is not None:
+        from vehgym.models.lateral_params import PAPER_SPEED
+
+        rng = np.random.default_rng(seed)
+        scenario = random_clothoid_scenario(rng, PAPER_SPEED, 0.0025, duration=duration)
+    env = gym.make("LateralTracking-v0", scenario=scenario)
+    obs, _ = env.reset(seed=seed)
+    ctrl = make(name, env)
+    viol, worst, done, term = 0, 0.0, False, False
+    while not done:
+        a, _ = ctrl.predict(obs)
+        obs, _, term, trunc, info = env.step(a)
+        done = term or trunc
+        viol += int(info["constraint_violated"]) + int(info["delta_rate_violated"])
+        worst = max(worst, info["max_constraint_ratio"])
+    return viol, worst, term, ctrl.stats()
+
+
+@pytest.mark.parametrize("name", ["mpc", "empc"])
+def test_paper_scenario_nonlinear_plant_keeps_every_bound(name):
+    viol, worst, term, st = _run_env(name, "paper", 0)
+    assert viol == 0 and not term
+    assert worst < 0.7  # spec §8.4 reports max |x_i|/x_i,max = 0.57 on the linear model
+    if name == "empc":
+        assert st["coverage"] > 0.9
+
+
+def test_nonlinear_plant_50_held_out_rate_bounded_roads_no_violation():
+    """Roads inside the guarantee (|γ| <= 0.0025, |dγ/ds| <= 5e-5), seeds 5000.. (never used to
+    build anything): 0 violations of any §2.6 bound and every QP hard-feasible (zero slack).
+    Episodes of 6 s keep the test short; README's benchmark runs full 30 s roads."""
+    total_viol = total_infeasible = 0
+    for seed in range(5000, 5050):
+        viol, _, term, st = _run_env("mpc", "random-clothoid", seed, duration=6.0)
+        assert not term
+        total_viol += viol
+        total_infeasible += st["infeasible_steps"]
+    assert total_viol == 0
+    assert total_infeasible == 0

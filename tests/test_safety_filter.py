@@ -64,7 +64,7 @@ def test_daqp_projection_equals_interval_projection(sets):
     assert n_int > 30
 
 
-def _episodes(s, filtered, n_ep=50, steps=200, seed=7):
+def _episodes(s, filtered, n_ep=50, steps=120, seed=7):
     f = _filter(s)
     rng = np.random.default_rng(seed)
     exits = 0

@@ -202,7 +202,7 @@ class LateralFilterAdapter:
         from .baselines.lateral_guarantee import GuaranteeDesign, get_sets
         from .envs.lateral_tracking import OBS_INDEX
 
-        u = env.unwrapped
+        u: Any = env.unwrapped  # a LateralTrackingEnv (its attributes are read below)
         self.env = u
         self.sets = get_sets(
             u.model.nominal, u.constraints, float(u.v_x), float(u.dt), design or GuaranteeDesign()

@@ -90,3 +90,13 @@ def _load_builtin() -> None:
     register_controller("LateralTracking-v0", "none", ZeroController)
     register_controller("LateralTracking-v0", "lqr-clipped", ClippedLQR)
     register_controller("LateralTracking-v0", "stanley", StanleyController)
+
+    # LateralTracking-v0: the guaranteed MPC (robust invariant terminal set, tube) and its
+    # explicit form (vehgym.baselines.lateral_mpc / lateral_empc / lateral_guarantee).
+    from .lateral_empc import make_empc as _lat_empc
+    from .lateral_mpc import make_mpc as _lat_mpc
+    from .lateral_mpc import make_mpc_nominal as _lat_mpc_nominal
+
+    register_controller("LateralTracking-v0", "mpc", _lat_mpc)
+    register_controller("LateralTracking-v0", "mpc-nominal", _lat_mpc_nominal)
+    register_controller("LateralTracking-v0", "empc", _lat_empc)

@@ -86,7 +86,13 @@ from ..control import (
     reachable_tube,
 )
 from ..models.lateral_linear import DiscreteLateralModel, lateral_linear_model
-from ..models.lateral_params import PAPER_DT, PAPER_SPEED, LateralConstraints, LateralParams
+from ..models.lateral_params import (
+    GAMMA_RATE_MAX,
+    PAPER_DT,
+    PAPER_SPEED,
+    LateralConstraints,
+    LateralParams,
+)
 from .lateral_lqr import lqr_design
 
 __all__ = [
@@ -126,7 +132,7 @@ class GuaranteeDesign:
     Q_diag: tuple[float, ...] = (40.0, 1.0, 1.0, 1.0, 20.0)
     R: float = 2.0
     gamma_max: float | None = None
-    curvature_rate_max: float = 5e-5
+    curvature_rate_max: float = GAMMA_RATE_MAX
     tube: bool = True
     slip_max: float = 0.02
     mismatch_margin: float = 1.25

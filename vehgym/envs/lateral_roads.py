@@ -21,6 +21,11 @@ vehicle's ṡ = v_x cos e_ψ / (1 + γ e_y) differs from v_x by < 0.1 % inside t
   guarantee** (``scenario.outside_guarantee`` is then True).
 * ``"clothoid"``: the paper's S-curve with clothoid transitions of 1 s (bounded curvature rate),
   the road type of the group's later work (spec §1).
+* ``"random-clothoid"``: random roads **inside the MPC guarantee** of
+  :mod:`vehgym.baselines.lateral_guarantee`: levels as ``"random"``, joined by clothoids with
+  |dγ/ds| ≤ ``GAMMA_RATE_MAX`` (5e-5 1/m²).  ``"random"``, ``"paper"``, ``"step"`` and ``"clothoid"``
+  change curvature faster than that (jumps, 1 s transitions): the MPC previews them, but its
+  recursive-feasibility proof assumes the rate bound.
 * :func:`from_highway_env_lane`: any highway-env ``StraightLane`` / ``CircularLane`` / ``SineLane``
   (highway-env is an optional extra, imported lazily).
 """
@@ -33,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from ..models.lateral_params import GAMMA_RATE_MAX
 from ..models.road_path import RoadPath
 
 __all__ = [
@@ -43,6 +49,7 @@ __all__ = [
     "step_scenario",
     "clothoid_scenario",
     "random_scenario",
+    "random_clothoid_scenario",
     "from_highway_env_lane",
     "PAPER_GAMMA_S",
 ]
@@ -147,7 +154,35 @@ def random_scenario(
     return LateralScenario("random", path, duration, bound, outside_guarantee=curvature_scale > 1.0)
 
 
-SCENARIOS = ("paper", "step", "clothoid", "random")
+def random_clothoid_scenario(
+    rng: np.random.Generator,
+    v_x: float,
+    gamma_max: float,
+    rate_max: float = GAMMA_RATE_MAX,
+    duration: float = 30.0,
+) -> LateralScenario:
+    """Random roads *inside* the MPC guarantee: |γ| ≤ ``gamma_max`` (1/m) and |dγ/ds| ≤
+    ``rate_max`` (1/m²).  Levels uniform in [−γ_max, γ_max], held 2–8 s, joined by clothoids of
+    rate uniform in [0.5, 1] × ``rate_max``; straight for the first second.  (The ``"random"``
+    family jumps between levels: its curvature rate is unbounded.)"""
+    segs: list[tuple[float, float, float]] = [(v_x, 0.0, 0.0)]
+    g, s_end = 0.0, (duration + _TAIL) * v_x + v_x
+    s = v_x
+    while s < s_end:
+        target = float(rng.uniform(-gamma_max, gamma_max))
+        rate = float(rng.uniform(0.5, 1.0)) * rate_max
+        L = abs(target - g) / rate
+        if L > 0:
+            segs.append((L, g, target))
+            s += L
+        hold = float(rng.uniform(2.0, 8.0)) * v_x
+        segs.append((hold, target, target))
+        s += hold
+        g = target
+    return LateralScenario("random-clothoid", RoadPath(tuple(segs)), duration, gamma_max)
+
+
+SCENARIOS = ("paper", "step", "clothoid", "random", "random-clothoid")
 
 
 def make_scenario(
@@ -168,6 +203,8 @@ def make_scenario(
         return clothoid_scenario(v_x)
     if spec == "random":
         return random_scenario(rng, v_x, gamma_max, curvature_scale)
+    if spec == "random-clothoid":
+        return random_clothoid_scenario(rng, v_x, curvature_scale * gamma_max)
     raise ValueError(
         f"unknown LateralTracking scenario {spec!r}; valid: {list(SCENARIOS)} or a LateralScenario"
     )

@@ -32,6 +32,7 @@ __all__ = [
     "PAPER_SPEED",
     "PAPER_DT",
     "PAPER_GAMMA_MAX_LITERAL",
+    "GAMMA_RATE_MAX",
 ]
 
 #: State order of the paper's printed Q, K, P and of constraint list (25) (spec READ FIRST #1, A2).
@@ -199,6 +200,10 @@ A_Y_MAX = 3.0  # m/s^2, comfort (6b), implemented as a yaw-rate bound
 DELTA_MAX = math.radians(2.5)  # rad, road-wheel angle (7)
 DELTA_RATE_MAX = 0.05  # rad/s, input (7); the paper prints 2.86 deg/s = 0.05 rad/s
 GAMMA_MAX = 0.0025  # 1/m, scenario curvature bound [GUESS, spec §5, §7 A1]
+#: Curvature-rate bound |dγ/ds| of the roads the MPC guarantee covers, 1/m² [GUESS: a clothoid
+#: from straight into R = 400 m over >= 50 m, highway practice; the paper's Remark 1 residual
+#: Δw, see vehgym.baselines.lateral_guarantee].  Curvature jumps are outside the guarantee.
+GAMMA_RATE_MAX = 5e-5
 #: Fraction of the friction limit μ g the comfort a_y bound may use [GUESS]: on dry roads the
 #: paper's 3 m/s² is far inside μ g, on ice (μ = 0.2) the bound becomes 0.8 · 1.96 m/s².
 FRICTION_USE = 0.8

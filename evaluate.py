@@ -215,6 +215,8 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
             "slip_peak",
             "stopping_distance",
             "distance_ratio",
+            "max_constraint_ratio_peak",
+            "max_constraint_ratio_violation_s",
             "controller_ms_p50",
             "controller_ms_p99",
         )
@@ -245,6 +247,11 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
             figure_friction_curves(out / "fig2_3_friction.png")
             eq = figure_equilibria(out / "fig2_4_equilibria.png")
             print("slip equilibria at 600 N m: " + ", ".join(f"{v:.3f}" for v in eq.values()))
+        if env_id == "LateralTracking-v0":
+            from vehgym.plots.lateral import paper_figures as lateral_figures
+
+            peaks = lateral_figures(paper, out)
+            (out / "figures.json").write_text(json.dumps(peaks, indent=2))
     return rows
 
 

@@ -2,7 +2,8 @@
 """Single-env throughput (steps/s, random actions, rendering off) of the vehgym envs, side by side
 in the same run with gymnasium Pendulum-v1 and highway-env lane-keeping-v0 (if installed).
 
-    python benchmarks/bench_env_throughput.py [--steps 20000] [--repeats 3]
+    python benchmarks/bench_env_throughput.py [--steps 20000] [--repeats 3] [--only SUBSTR]
+        [--plot docs/figures/env_throughput.png]
 
 Prints the median over repeats of steps per wall-clock second.  Not a test: numbers depend on
 the machine; compare ratios within one run.
@@ -43,6 +44,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument(
+        "--only",
+        action="append",
+        default=None,
+        help="keep only the cases whose name contains this text (repeatable)",
+    )
+    ap.add_argument("--plot", default=None, help="write a bar chart of the medians to this PNG")
     args = ap.parse_args()
     cases = {
         f"{eid} (vehgym)": (lambda e=eid: gym.make(e, scenario="random")) for eid in vehgym.ENV_IDS
@@ -55,11 +63,33 @@ def main() -> None:
         cases["lane-keeping-v0 (highway-env)"] = lambda: gym.make("lane-keeping-v0")
     except ImportError:
         print("highway-env not installed: skipping lane-keeping-v0")
+    if args.only:
+        cases = {k: v for k, v in cases.items() if any(o in k for o in args.only)}
     print(f"{'env':40s} {f'steps/s (median of {args.repeats})':>24s}")
+    medians: dict[str, float] = {}
     for name, make in cases.items():
         n = args.steps if "highway" not in name else max(args.steps // 4, 1000)
         rates = [steps_per_second(make, n, seed=r) for r in range(args.repeats)]
-        print(f"{name:40s} {statistics.median(rates):24,.0f}")
+        medians[name] = statistics.median(rates)
+        print(f"{name:40s} {medians[name]:24,.0f}")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7, 0.5 * len(medians) + 1.2))
+        names = list(medians)
+        ax.barh(names, [medians[n] for n in names], color="C0")
+        for i, n in enumerate(names):
+            ax.text(medians[n], i, f" {medians[n]:,.0f}", va="center", fontsize=8)
+        ax.set_xscale("log")
+        ax.set_xlabel("single-env steps per second (random actions, log scale)")
+        ax.invert_yaxis()
+        fig.suptitle("env throughput, one run (see the command in the README)", fontsize=9)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=110)
+        print(f"wrote {args.plot}")
 
 
 if __name__ == "__main__":

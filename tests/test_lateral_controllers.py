@@ -81,3 +81,23 @@ def test_controllers_reject_other_envs() -> None:
     env.reset(seed=0)
     with pytest.raises(ValueError, match="lqr-clipped"):
         ClippedLQR().reset(env)
+
+
+def test_paper_figures_show_lqr_leaving_and_stanley_inside_the_bounds(tmp_path) -> None:
+    from vehgym.evaluation import rollout
+    from vehgym.plots.lateral import paper_figures
+
+    env = gym.make(ENV_ID, scenario="paper")
+    eps = [
+        rollout(env, baselines.make(n, ENV_ID), seed=0, policy_name=n)
+        for n in ("lqr-clipped", "stanley")
+    ]
+    stats = paper_figures(eps, tmp_path)
+    for name in ("fig3_curvature", "fig4_safety", "fig5_comfort", "fig6_actuator"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 10_000
+    assert stats["gamma_max_abs"] == pytest.approx(0.0025)
+    assert stats["lqr-clipped/e_y"] > 5.0  # left the 0.2 m bound (5x: off track)
+    assert stats["stanley/e_y"] < 1.0 and stats["stanley/yaw_rate"] < 1.0
+    assert stats["stanley/delta_rate"] <= 1.0 + 1e-12  # the rate limit is the action bound
+    assert eps[0].metrics["failure"] == 1.0 and eps[1].metrics["failure"] == 0.0
+    assert eps[1].metrics["max_constraint_ratio_violation_s"] == 0.0

@@ -174,7 +174,7 @@ def test_linear_prediction_matches_plant_for_small_motions() -> None:
 @pytest.mark.parametrize(
     ("kw", "match"),
     [
-        ({"v_x": 0.0}, "v_x must be a finite number in"),
+        ({"v_x": 0.0}, r"v_x must be in \[5, 40\] m/s"),
         ({"v_x": float("nan")}, "v_x"),
         ({"v_x": "fast"}, "v_x"),
         ({"mu": 3.0}, "mu"),

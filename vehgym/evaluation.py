@@ -95,6 +95,33 @@ METRIC_SPECS: dict[str, MetricSpec] = {
             ("distance travelled [m]", ("distance",), "m", 1.0),
         ),
     ),
+    # LateralTracking-v0 (issue 9): the safety indicator is the largest |x_i| / bound_i over the
+    # §2.6 state box, so its violation time is the time spent outside X; each bound is also
+    # timed on its own (limits), with a_y the exact lateral acceleration v̇_y + v_x ψ̇.
+    "LateralTracking-v0": MetricSpec(
+        tracking="e_y",
+        tracking_unit="m",
+        safety="max_constraint_ratio",
+        safety_limit=1.0 + 1e-12,
+        failures=("off_track", "spin"),
+        efforts=("delta_rate", "delta"),
+        limits=(
+            ("e_y", "e_y_bound"),
+            ("v_y", "v_y_bound"),
+            ("e_psi", "e_psi_bound"),
+            ("yaw_rate", "yaw_rate_bound"),
+            ("delta", "delta_bound"),
+            ("a_y", "a_y_bound"),
+        ),
+        plots=(
+            ("lateral error e_y [m]", ("e_y",), "m", 1.0),
+            ("heading error e_ψ [deg]", ("e_psi",), "deg", 180.0 / math.pi),
+            ("yaw rate ψ̇ [rad/s]", ("yaw_rate",), "rad/s", 1.0),
+            ("largest |x_i| / bound_i [-]", ("max_constraint_ratio",), "-", 1.0),
+            ("steering angle δ [deg]", ("delta",), "deg", 180.0 / math.pi),
+            ("steering rate δ̇ [rad/s]", ("delta_rate",), "rad/s", 1.0),
+        ),
+    ),
 }
 
 

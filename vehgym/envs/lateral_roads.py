@@ -218,8 +218,9 @@ def from_highway_env_lane(
     lane with ``position(longitudinal, lateral)`` and ``length``).
 
     highway-env parametrises ``SineLane`` by the chord (its x-like longitudinal coordinate), not by
-    arc length; the lane is therefore sampled densely, its true arc length accumulated (Simpson
-    on the lane's own positions), the curvature taken from the heading of those positions, and
+    arc length; the lane is therefore sampled densely (5 cm), its true arc length accumulated
+    from the lane's own positions (chord sums on two grids, Richardson-extrapolated to O(h⁴)),
+    the curvature taken from the derivatives of those positions, and
     the result resampled every ``resolution`` m of **true** arc length into a clothoid chain (a
     piecewise-linear curvature in s).  ``duration`` defaults to the time the lane lasts at v_x.
     """
@@ -232,20 +233,19 @@ def from_highway_env_lane(
     L = float(lane.length)
     if not (math.isfinite(L) and L > 0):
         raise ValueError(f"lane length must be positive and finite, got {L}")
-    # Dense samples in the lane's own longitudinal coordinate (chord-like for SineLane).
+    # Dense samples in the lane's own longitudinal coordinate (the chord for SineLane).
     m = max(2001, int(math.ceil(L / 0.05)) | 1)
     u = np.linspace(0.0, L, m)
     pts = np.array([lane.position(float(x), 0.0) for x in u])
     d = np.gradient(pts, u, axis=0, edge_order=2)
     dd = np.gradient(d, u, axis=0, edge_order=2)
     speed = np.hypot(d[:, 0], d[:, 1])
-    kappa = (d[:, 0] * dd[:, 1] - d[:, 1] * dd[:, 0]) / speed**3
-    # true arc length: composite Simpson on |dp/du| over pairs of intervals (m is odd), kept at
-    # the even nodes only, where it is exact to O(h^4)
-    s = np.concatenate(
-        [[0.0], np.cumsum((speed[0:-2:2] + 4 * speed[1:-1:2] + speed[2::2]) * np.diff(u)[0::2] / 3)]
-    )
-    kappa = kappa[0::2]
+    kappa = ((d[:, 0] * dd[:, 1] - d[:, 1] * dd[:, 0]) / speed**3)[0::2]
+    # True arc length at the even nodes: chord sums on the fine and on the coarse grid (both
+    # O(h^2)), Richardson-extrapolated to O(h^4) (m is odd, so the coarse grid is pts[0::2]).
+    fine = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])[0::2]
+    coarse = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts[0::2], axis=0).T))])
+    s = (4.0 * fine - coarse) / 3.0
     n_out = max(2, int(math.ceil(s[-1] / resolution)) + 1)
     s_out = np.linspace(0.0, s[-1], n_out)
     k_out = np.interp(s_out, s, kappa)
@@ -253,6 +253,6 @@ def from_highway_env_lane(
     path = RoadPath.from_samples(
         s_out, k_out, x0=float(pts[0, 0]), y0=float(pts[0, 1]), theta0=heading0
     )
-    dur = s[-1] / v_x if duration is None else float(duration)
+    dur = float(s[-1] / v_x) if duration is None else float(duration)
     bound = float(np.max(np.abs(k_out)))
     return LateralScenario(f"highway-env:{type(lane).__name__}", path, dur, bound)

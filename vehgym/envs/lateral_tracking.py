@@ -121,7 +121,16 @@ from ..models import lateral as lm
 from ..models.lateral_params import PAPER_SPEED, STATE_NAMES, LateralConstraints, LateralParams
 from ..models.road_path import curvature_at, mean_curvature_grid
 from ._rendering import RenderMixin
-from ._validation import check_action, coerce_dataclass, reject_unknown_kwargs, require
+from ._validation import (
+    check_action,
+    check_choice,
+    check_int,
+    check_number,
+    coerce_dataclass,
+    episode_steps,
+    reject_unknown_kwargs,
+    require,
+)
 from .lateral_roads import SCENARIOS, LateralScenario, make_scenario
 
 __all__ = ["LateralTrackingEnv", "OBS_NAMES", "OBS_INDEX", "PAPER_Q", "PAPER_R", "ENV_ID"]
@@ -291,14 +300,6 @@ def _observe_kernel(
     ib[_I_OBSCLIP] = nclip
 
 
-def _number(value: Any) -> bool:
-    return (
-        isinstance(value, (int, float, np.floating, np.integer))
-        and not isinstance(value, bool)
-        and math.isfinite(float(value))
-    )
-
-
 class LateralTrackingEnv(RenderMixin, gym.Env):
     """Constant-speed highway path tracking with the paper's constraint box (see module doc)."""
 
@@ -331,38 +332,21 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
             render_mode is None or render_mode in modes,
             f"render_mode must be one of {modes} or None, got {render_mode!r}",
         )
-        for name, value, lo, hi in (
-            ("v_x", v_x, 5.0, 40.0),
-            ("mu", mu, 0.1, 1.2),
-            ("dt", dt, 0.005, 0.1),
-            ("termination_multiple", termination_multiple, 1.0, 25.0),
-            ("curvature_scale", curvature_scale, 0.0, 20.0),
-            ("cost_cap", cost_cap, 1e-6, 1e6),
-            ("violation_penalty", violation_penalty, 0.0, 1e6),
-            ("max_substep", max_substep, 1e-4, 0.05),
-        ):
-            require(
-                ENV_ID,
-                _number(value) and lo <= float(value) <= hi,
-                f"{name} must be a finite number in [{lo}, {hi}], got {value!r}",
-            )
-        for name, value, hi in (
-            ("preview_points", preview_points, 200),
-            ("preview_stride", preview_stride, 40),
-        ):
-            require(
-                ENV_ID,
-                isinstance(value, (int, np.integer))
-                and not isinstance(value, bool)
-                and 1 <= value <= hi,
-                f"{name} must be an int in [1, {hi}], got {value!r}",
-            )
+        # Each argument: type, then finiteness, then its documented range (_validation).
+        v_x = check_number(ENV_ID, "v_x", v_x, 5.0, 40.0, unit="m/s")
+        mu = check_number(ENV_ID, "mu", mu, 0.1, 1.2)
+        dt = check_number(ENV_ID, "dt", dt, 0.005, 0.1, unit="s")
+        termination_multiple = check_number(
+            ENV_ID, "termination_multiple", termination_multiple, 1.0, 25.0
+        )
+        curvature_scale = check_number(ENV_ID, "curvature_scale", curvature_scale, 0.0, 20.0)
+        cost_cap = check_number(ENV_ID, "cost_cap", cost_cap, 0.0, 1e6, low_open=True)
+        violation_penalty = check_number(ENV_ID, "violation_penalty", violation_penalty, 0.0, 1e6)
+        max_substep = check_number(ENV_ID, "max_substep", max_substep, 1e-4, 0.05, unit="s")
+        preview_points = check_int(ENV_ID, "preview_points", preview_points, 1, 200)
+        preview_stride = check_int(ENV_ID, "preview_stride", preview_stride, 1, 40)
         if not isinstance(scenario, LateralScenario):
-            require(
-                ENV_ID,
-                isinstance(scenario, str) and scenario in SCENARIOS,
-                f"unknown scenario {scenario!r}; valid: {list(SCENARIOS)} or a LateralScenario",
-            )
+            check_choice(ENV_ID, "scenario", scenario, SCENARIOS)
         if bounds is not None:
             require(
                 ENV_ID,
@@ -374,12 +358,9 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
                 {k: v for k, v in bounds.items() if k not in _BOUND_KEYS},
                 _BOUND_KEYS,
             )
-            for k, v in bounds.items():
-                require(
-                    ENV_ID,
-                    _number(v) and float(v) >= 0,
-                    f"bounds[{k!r}] must be a finite number >= 0, got {v!r}",
-                )
+            bounds = {
+                k: check_number(ENV_ID, f"bounds[{k!r}]", v, 0.0, None) for k, v in bounds.items()
+            }
 
         base_true = coerce_dataclass(ENV_ID, params, LateralParams, LateralParams(), "params")
         base_nominal = coerce_dataclass(
@@ -440,7 +421,7 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
     @property
     def max_steps(self) -> int:
         """Control steps in the scenario (30 s / dt for the paper)."""
-        return int(round(self.scenario.duration / self.dt)) if self.scenario else 0
+        return self._max_steps if self.scenario else 0
 
     @property
     def state(self) -> np.ndarray:
@@ -516,6 +497,7 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
             spec, self.np_random, self.v_x, self.constraints.gamma_max, self.curvature_scale
         )
         self._arrays = self.scenario.path.kernel_arrays
+        self._max_steps = episode_steps(ENV_ID, self.scenario.duration, self.dt)
         self._x = np.zeros(lm.N_STATES)
         if options and "state" in options:
             x0 = np.asarray(options["state"], dtype=float).ravel()

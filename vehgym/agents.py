@@ -34,7 +34,13 @@ class SB3Policy:
         o = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon)
         return np.clip(o, -self.clip_obs, self.clip_obs).astype(np.float32)
 
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         return self.model.predict(
             self.normalize(np.asarray(observation)),
             state=state,

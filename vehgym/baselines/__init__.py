@@ -8,6 +8,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import gymnasium as gym
+
 from .base import Controller, Policy, ZeroController, env_id_of, unwrap_env
 
 __all__ = [
@@ -34,7 +36,7 @@ def available(env_id: str) -> list[str]:
     return list(_REGISTRY.get(env_id, {}))
 
 
-def make(name: str, env: Any) -> Controller:
+def make(name: str, env: str | gym.Env[Any, Any]) -> Controller:
     """Build controller ``name`` for ``env`` (an env instance or a registered env id).
 
     With an env instance the controller is bound with ``reset(env)`` (so call it after

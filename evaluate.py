@@ -10,6 +10,7 @@ Examples::
 
     python evaluate.py
     python evaluate.py --env TruckRollover-v0 --policies none,feedback --seeds 20 --out results
+    python evaluate.py --env TruckRollover-v0 --param-randomization 0.2 --sensor-noise 1
 """
 
 from __future__ import annotations
@@ -58,11 +59,30 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--out", type=Path, default=Path("results"), help="output folder (default ./results)"
     )
+    # TruckRollover-v0 off the paper case (issue 12): an extra randomized scenario set with
+    # parameter mismatch and/or sensor noise, reported as its own rows.
+    p.add_argument(
+        "--param-randomization",
+        type=float,
+        default=0.0,
+        help="TruckRollover-v0: also run the randomized seeds with the true parameters within "
+        "±this fraction of nominal (e.g. 0.2)",
+    )
+    p.add_argument(
+        "--sensor-noise",
+        type=float,
+        default=0.0,
+        help="TruckRollover-v0: ... and with this scale of the documented sensor noise (e.g. 1)",
+    )
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
     if args.seeds < 0:
         p.error("--seeds must be >= 0")
+    if not 0.0 <= args.param_randomization < 0.5:
+        p.error("--param-randomization must be in [0, 0.5)")
+    if not 0.0 <= args.sensor_noise <= 10.0:
+        p.error("--sensor-noise must be in [0, 10]")
     return args
 
 
@@ -193,7 +213,21 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
         if args.seeds
         else []
     )
-    rows = summarize(paper) + summarize(rand)
+    off = []
+    if env_id == "TruckRollover-v0" and args.seeds and (args.param_randomization or args.sensor_noise):
+        kw = {"param_randomization": args.param_randomization, "sensor_noise": args.sensor_noise}
+        off = evaluate(
+            env_id,
+            policies,
+            seeds=range(args.seed_offset, args.seed_offset + args.seeds),
+            scenario="random",
+            env_kwargs=kw,
+            progress=not args.quiet,
+        )
+        label = "random " + ",".join(f"{k}={v:g}" for k, v in kw.items() if v)
+        for ep in off:
+            ep.scenario = label
+    rows = summarize(paper) + summarize(rand) + summarize(off)
     cols = [
         c
         for c in rows[0]
@@ -228,7 +262,7 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
         keys = ["policy", "scenario", "seed", *paper[0].metrics]
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
-        for ep in paper + rand:
+        for ep in paper + rand + off:
             w.writerow(
                 {"policy": ep.policy, "scenario": ep.scenario, "seed": ep.seed, **ep.metrics}
             )

@@ -25,6 +25,7 @@ regions from), keyed to a hash of everything the QP depends on.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 from collections.abc import Callable
@@ -159,6 +160,43 @@ def _locate(theta, Hs, ks, starts, tol, first, nb_start, nb_idx):
     return -1
 
 
+@numba.njit(cache=True)
+def _walk(theta0, theta1, Hs, ks, starts, row_nb, tol, j, max_steps):
+    """Follow θ(t) = θ0 + t (θ1 − θ0), t ∈ [0, 1], from region j (which holds θ0) through the
+    stored facet neighbours; returns (region holding θ1 or -1, facets crossed)."""
+    dim = theta0.shape[0]
+    t_cur = 0.0
+    for step in range(max_steps + 1):
+        t_min = 2.0
+        r_min = -1
+        for r in range(starts[j], starts[j + 1]):
+            a0 = 0.0
+            a1 = 0.0
+            for c in range(dim):
+                a0 += Hs[r, c] * theta0[c]
+                a1 += Hs[r, c] * theta1[c]
+            s1 = a1 - ks[r]
+            if s1 > tol:
+                s0 = a0 - ks[r]
+                # crossing where s(t) = 0 along the segment; at or before the current t: now
+                t = -s0 / (s1 - s0) if s1 - s0 > 0.0 else 0.0
+                if t < t_cur:
+                    t = t_cur
+                if t < t_min:
+                    t_min = t
+                    r_min = r
+        if r_min < 0:
+            return j, step
+        if step == max_steps:
+            return -1, step
+        nb = row_nb[r_min]
+        if nb < 0:
+            return -1, step
+        j = nb
+        t_cur = t_min
+    return -1, max_steps
+
+
 def _neighbours(active_sets: list[tuple[int, ...]]) -> tuple[np.ndarray, np.ndarray]:
     """CSR lists of the regions whose active set differs by exactly one constraint."""
     index = {a: i for i, a in enumerate(active_sets)}
@@ -198,6 +236,7 @@ class ExplicitLaw:
         n_out = n if n_out is None else n_out
         self.n_out = n_out
         Hs, ks, starts, gains, offsets, kept, kept_counts = [], [], [0], [], [], [], []
+        labels: list[np.ndarray] = []
         self.n_degenerate = 0
         Hinv = np.linalg.inv(qp.H)
         for idx in order:
@@ -206,7 +245,8 @@ class ExplicitLaw:
             if region is None:
                 self.n_degenerate += 1
                 continue
-            Hr, kr, Z, z0 = region
+            Hr, kr, Z, z0, label = region
+            labels.append(label)
             Hs.append(Hr)
             ks.append(kr)
             starts.append(starts[-1] + Hr.shape[0])
@@ -223,7 +263,40 @@ class ExplicitLaw:
         self.active_sets = kept
         self.counts = kept_counts
         self._last = -1
+        self._theta_last: np.ndarray | None = None
         self._nb_start, self._nb_idx = _neighbours(self.active_sets)
+        self.index = {a: i for i, a in enumerate(self.active_sets)}
+        self.row_neighbour = self._facet_neighbours(labels)
+        self.method = "walk"
+        self.max_walk = 16
+        self.walk_steps: list[int] = []
+
+    def _facet_neighbours(self, labels: list[np.ndarray]) -> np.ndarray:
+        """Per row of ``H_all``: the stored region across that facet (-1: not stored)."""
+        out = np.full(self.k_all.size, -1, dtype=np.int64)
+        for j, (a, lab) in enumerate(zip(self.active_sets, labels, strict=True)):
+            base = int(self.starts[j])
+            aset = set(a)
+            for r, code in enumerate(lab.tolist()):
+                c = abs(code) - 1
+                nb = tuple(sorted(aset | {c})) if code > 0 else tuple(sorted(aset - {c}))
+                out[base + r] = self.index.get(nb, -1)
+        return out
+
+    def fresh(self) -> ExplicitLaw:
+        """A copy sharing the (read-only) regions with its own point-location state: one per
+        controller instance, so a process builds each law's regions once."""
+        c = copy.copy(self)
+        c._last, c._theta_last, c.walk_steps = -1, None, []
+        return c
+
+    def anchor(self, theta: np.ndarray, active_set: tuple[int, ...]) -> int:
+        """Start the next walk from ``theta`` in the region of ``active_set`` (e.g. the active set
+        of an implicit QP solution after a fallback); returns the region or -1 if not stored."""
+        j = self.index.get(tuple(active_set), -1)
+        self._last = j
+        self._theta_last = np.array(theta, dtype=np.float64) if j >= 0 else None
+        return j
 
     @property
     def n_regions(self) -> int:
@@ -253,19 +326,54 @@ class ExplicitLaw:
         # primal feasibility of the inactive rows, dual feasibility of the active ones
         Hr = np.vstack([GI @ Z - qp.W[inact], -Lam])
         kr = np.concatenate([qp.w0[inact] - GI @ z0, lam0])
+        # Row labels: crossing a primal row i adds constraint i to the active set, crossing the
+        # dual row of an active constraint a drops a (the region's neighbour across that facet).
+        label = np.concatenate([inact + 1, -(act + 1)]).astype(np.int64)
         # rows with no θ-dependence are constant: drop the satisfied ones, reject the region otherwise
         const = np.all(np.abs(Hr) < 1e-14, axis=1)
         if np.any(kr[const] < -1e-9):
             return None
-        Hr, kr = Hr[~const], kr[~const]
+        Hr, kr, label = Hr[~const], kr[~const], label[~const]
         # scale rows so the tolerance is relative
         s = np.maximum(np.abs(Hr).max(axis=1), 1e-12)
-        return Hr / s[:, None], kr / s, Z, z0
+        return Hr / s[:, None], kr / s, Z, z0, label
 
     def locate(self, theta: np.ndarray) -> int:
-        """Region index (scan order) containing θ, or -1."""
+        """Region index (scan order) containing θ, or -1.
+
+        ``method = "walk"`` (default): follow the segment from the last located parameter to θ
+        through the region graph, crossing at each step the first facet the segment leaves by
+        (the parametric active-set path, as an online active-set QP solver's homotopy), at most
+        ``max_walk`` steps; -1 when the path leaves the stored regions, the walk is too long or
+        there is no anchor yet.  Its worst case is bounded by ``max_walk`` region tests.
+        ``method = "scan"``: the previous region, its neighbours, then every region (unbounded
+        worst case; kept for comparison).  Without an anchor (the first call, or after a miss
+        until :meth:`anchor`) the scan runs once: at an episode's first step the parameter is
+        at rest and lies in the first (most visited) region.
+        """
         if self.n_regions == 0:
             return -1
+        theta = np.ascontiguousarray(theta, dtype=np.float64)
+        if self.method == "walk" and self._last >= 0 and self._theta_last is not None:
+            j, steps = _walk(
+                self._theta_last,
+                theta,
+                self.H_all,
+                self.k_all,
+                self.starts,
+                self.row_neighbour,
+                self.tol,
+                self._last,
+                self.max_walk,
+            )
+            self.walk_steps.append(int(steps))
+            j = int(j)
+            if j >= 0:
+                self._last, self._theta_last = j, theta.copy()
+            else:
+                self._last, self._theta_last = -1, None
+            return j
+        # No anchor (an episode's first step) or method "scan": the scan below.
         j = int(
             _locate(
                 np.ascontiguousarray(theta, dtype=np.float64),
@@ -279,7 +387,7 @@ class ExplicitLaw:
             )
         )
         if j >= 0:
-            self._last = j
+            self._last, self._theta_last = j, theta.copy()
         return j
 
     def evaluate(self, theta: np.ndarray) -> tuple[np.ndarray | None, int]:

@@ -22,62 +22,80 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from .explicit_mpc import AffineQP, ExplicitLaw, active_set_of, affine_qp, solve_exact
-from .truck_mpc import TruckMPC, TruckMPCDesign
+from .truck_mpc import PAPER_DESIGN, TruckMPC, TruckMPCDesign
 
-__all__ = ["TruckEMPC", "build_law", "DATA_DIR"]
+__all__ = ["TruckEMPC", "build_law", "DATA_DIR", "EMPC_DESIGN", "EMPC_PAPER_DESIGN"]
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 SPEED_BANDS = (12.0, 13.5, 15.0, 16.5, 18.0)
-EMPC_DESIGN = TruckMPCDesign(v_design=15.0)  # the paper's speed
+EMPC_DESIGN = TruckMPCDesign(v_design=15.0)  # the paper's speed, offset-free (estimator)
+EMPC_PAPER_DESIGN = replace(PAPER_DESIGN, v_design=15.0)  # no estimator: the printed design
 
 
-def law_path_for(v_design: float) -> Path:
-    """Stored-law file of the explicit MPC designed at ``v_design`` m/s."""
-    return DATA_DIR / f"truck_empc_v{v_design:.1f}.json"
+def law_path_for(v_design: float, offset_free: bool = True) -> Path:
+    """Stored-law file of the explicit MPC designed at ``v_design`` m/s (``_of``: with the
+    estimator's disturbance parameter; without: the paper design)."""
+    return DATA_DIR / f"truck_empc{'_of' if offset_free else ''}_v{v_design:.1f}.json"
 
 
 _VERSION = "1"
 
+# Laws built in this process, keyed by (file, QP hash): the regions (≈250 MB and seconds of
+# linear algebra per law, see README) are computed once per process; controllers get a
+# :meth:`ExplicitLaw.fresh` view.  Not cached on disk: the regions are ~3000x the active-set
+# file and rebuilding them is about as fast as reading them back.
+_LAW_CACHE: dict[tuple[str, str], tuple[ExplicitLaw, dict]] = {}
+
 
 def pack_theta(args: dict[str, np.ndarray]) -> np.ndarray:
-    """θ from :meth:`TruckMPC.qp_arguments`' dict."""
-    return np.concatenate(
-        [args["x"], args["u_prev"], args["y_ref"], args["delta_f"], args["u_min"], args["u_max"]]
-    )
+    """θ from :meth:`TruckMPC.qp_arguments`' dict (with ``w``, the disturbance estimate, last)."""
+    parts = [args["x"], args["u_prev"], args["y_ref"], args["delta_f"], args["u_min"], args["u_max"]]
+    if "w" in args:
+        parts.append(args["w"])
+    return np.concatenate(parts)
 
 
-def _unpack(theta: np.ndarray, nu: int, Hp: int) -> dict[str, np.ndarray]:
+def _unpack(theta: np.ndarray, nu: int, Hp: int, nw: int = 0) -> dict[str, np.ndarray]:
     i = 0
     out = {}
-    for name, n in (
+    blocks = [
         ("x", 6),
         ("u_prev", nu),
         ("y_ref", Hp),
         ("delta_f", Hp),
         ("u_min", nu),
         ("u_max", nu),
-    ):
+    ]
+    if nw:
+        blocks.append(("w", nw))
+    for name, n in blocks:
         out[name] = theta[i : i + n]
         i += n
     return out
 
 
 def parametric_qp(ctrl: TruckMPC) -> AffineQP:
-    """The affine mpQP of a bound (reset) TruckMPC."""
+    """The affine mpQP of a bound (reset) TruckMPC (its references and disturbance preview are
+    affine in θ, the LTR target of the offset-free design included)."""
     nu, Hp = ctrl._nu, ctrl.design.Hp
-    dim = 6 + 3 * nu + 2 * Hp
+    nw = ctrl.kf.nw if ctrl.kf is not None else 0
+    dim = 6 + 3 * nu + 2 * Hp + nw
 
     def qp_of_theta(theta):
-        a = _unpack(theta, nu, Hp)
-        r = np.column_stack([a["y_ref"], np.zeros(Hp), np.zeros(Hp)])
+        a = _unpack(theta, nu, Hp, nw)
         assert ctrl.mpc is not None, "parametric_qp needs a bound (reset) TruckMPC"
         q = ctrl.mpc.condensed_qp(
-            a["x"], a["u_prev"], r, a["delta_f"][:, None], u_bounds=(a["u_min"], a["u_max"])
+            a["x"],
+            a["u_prev"],
+            ctrl.references(a),
+            ctrl.d_preview(a),
+            u_bounds=(a["u_min"], a["u_max"]),
         )
         return q.H, q.f, q.A, q.l, q.u
 
@@ -93,7 +111,9 @@ def law_key(qp: AffineQP) -> str:
 
 def _collect_thetas(design: TruckMPCDesign, seeds: int, env_kwargs: dict) -> list[np.ndarray]:
     """Closed-loop parameters of the implicit MPC: the paper manoeuvre at the design speed and
-    ``seeds`` randomized scenarios with speeds within ±0.75 m/s of it (training seeds 0..N-1)."""
+    ``seeds`` randomized scenarios with speeds within ±0.75 m/s of it (training seeds 0..N-1);
+    for the offset-free design every second randomized run also has the env's
+    ``param_randomization=0.2`` and ``sensor_noise=1`` (the disturbance estimate then moves)."""
     import gymnasium as gym
 
     from ..envs.truck_scenarios import TruckScenario
@@ -115,7 +135,10 @@ def _collect_thetas(design: TruckMPCDesign, seeds: int, env_kwargs: dict) -> lis
         sc = TruckScenario.sample(rng)
         scenarios.append(dataclasses.replace(sc, v0=float(rng.uniform(v - 0.75, v + 0.75))))
     for seed, sc in enumerate(scenarios):
-        env = gym.make("TruckRollover-v0", scenario=sc, **env_kwargs)
+        kw = dict(env_kwargs)
+        if design.estimator is not None and seed % 2 == 1:
+            kw = {"param_randomization": 0.2, "sensor_noise": 1.0, **kw}
+        env = gym.make("TruckRollover-v0", scenario=sc, **kw)
         rollout(env, Recorder(design), seed=seed)
     return thetas
 
@@ -179,7 +202,7 @@ def build_law(
         "qp_rows": int(qp.G.shape[0]),
         "offline_s": round(time.perf_counter() - t0, 2),
     }
-    path = path or law_path_for(design.v_design)
+    path = path or law_path_for(design.v_design, design.estimator is not None)
     law.save(path, law_key(qp), meta)
     return law, meta
 
@@ -192,12 +215,16 @@ class TruckEMPC(TruckMPC):
     """
 
     def __init__(
-        self, design: TruckMPCDesign | None = None, law_path: Path | None = None, name: str = "empc"
+        self,
+        design: TruckMPCDesign | None = None,
+        law_path: Path | None = None,
+        name: str = "empc",
+        scheduled: bool | None = None,
     ) -> None:
         if design is not None and design.v_design is None:
             raise ValueError("TruckEMPC needs a design with a fixed v_design (one law per speed)")
         super().__init__(design or EMPC_DESIGN, name=name)
-        self.scheduled = design is None and law_path is None
+        self.scheduled = (design is None and law_path is None) if scheduled is None else scheduled
         self.law_path = law_path
         self.law: ExplicitLaw | None = None
         self._laws: dict[float, tuple[ExplicitLaw, dict]] = {}
@@ -217,19 +244,24 @@ class TruckEMPC(TruckMPC):
         v_design = self.design.v_design
         assert v_design is not None  # __init__ and the schedule above always fix it
         v = v_design
-        if self.law is None:
-            if v not in self._laws:
-                path = self.law_path or law_path_for(v)
-                qp = parametric_qp(self)
-                stored = ExplicitLaw.load_active_sets(path, law_key(qp))
+        if v not in self._laws:
+            path = self.law_path or law_path_for(v, self.design.estimator is not None)
+            qp = parametric_qp(self)
+            key = (str(path), law_key(qp))
+            if key not in _LAW_CACHE:
+                stored = ExplicitLaw.load_active_sets(path, key[1])
                 if stored is None:
                     raise FileNotFoundError(
                         f"no explicit law for this design in {path}; build it with "
                         "`python -m vehgym.baselines.truck_empc build`"
                     )
                 sets, counts, meta = stored
-                self._laws[v] = (ExplicitLaw(qp, sets, counts, n_out=self._nu), meta)
-            self.law, self.meta = self._laws[v]
+                _LAW_CACHE[key] = (ExplicitLaw(qp, sets, counts, n_out=self._nu), meta)
+            self._laws[v] = _LAW_CACHE[key]
+        if self.law is None or self.law.qp is not self._laws[v][0].qp:
+            self.law = self._laws[v][0]
+        self.meta = self._laws[v][1]
+        self.law = self.law.fresh()  # a new episode: no anchor for the walk
         self.regions = []
         self.fallbacks = 0
 
@@ -240,7 +272,14 @@ class TruckEMPC(TruckMPC):
         self.regions.append(j)
         if j < 0:
             self.fallbacks += 1
-            return super().solve_qp(args)
+            u0 = super().solve_qp(args)
+            # Anchor the next walk on the implicit solution's active set (z = [ΔU, slack]).
+            sol = self.last_solution
+            dU = np.diff(sol.U, axis=0, prepend=np.asarray(args["u_prev"], float)[None, :])
+            z = np.concatenate([dU.ravel(), sol.slack])
+            self.law.anchor(theta, active_set_of(self.law.qp, theta, z))
+            return u0
+        assert du is not None
         return args["u_prev"] + du
 
     def stats(self) -> dict[str, float]:
@@ -255,6 +294,11 @@ class TruckEMPC(TruckMPC):
 
 def make_empc() -> TruckEMPC:
     return TruckEMPC()
+
+
+def make_empc_paper() -> TruckEMPC:
+    """``empc`` without the estimator (the printed design; laws ``truck_empc_v<speed>.json``)."""
+    return TruckEMPC(EMPC_PAPER_DESIGN, name="empc-paper", scheduled=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -273,6 +317,11 @@ def main(argv: list[str] | None = None) -> int:
         "--seeds", type=int, default=40, help="randomized closed-loop scenarios per speed"
     )
     b.add_argument(
+        "--paper",
+        action="store_true",
+        help="build the laws of the design without the estimator (empc-paper)",
+    )
+    b.add_argument(
         "--perturbations",
         type=int,
         default=4,
@@ -283,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
         if v <= 2:
             ap.error(f"design speed must exceed 2 m/s, got {v}")
         _, meta = build_law(
-            dataclasses.replace(EMPC_DESIGN, v_design=v),
+            dataclasses.replace(EMPC_PAPER_DESIGN if args.paper else EMPC_DESIGN, v_design=v),
             seeds=args.seeds,
             perturbations=args.perturbations,
         )

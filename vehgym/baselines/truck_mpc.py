@@ -26,11 +26,64 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..models.truck_linear import linear_truck_model
+from ..control.estimators import SteadyStateKalman
+from ..models.truck_linear import linear_truck_model, load_inputs
 from .base import Controller
 from .linear_mpc import LinearModel, LinearMPC, MPCConfig, discretize
 
-__all__ = ["TruckMPCDesign", "TruckMPC", "make_ars_mpc", "make_mpc"]
+__all__ = [
+    "TruckEstimatorDesign",
+    "TruckMPCDesign",
+    "TruckMPC",
+    "make_ars_mpc",
+    "make_mpc",
+    "make_mpc_paper",
+    "make_mpc_robust",
+    "ROBUST_DESIGN",
+    "W_NAMES",
+    "PAPER_DESIGN",
+]
+
+#: The integrating disturbances of the offset-free design, in the MPC's units.
+W_NAMES = ("force_kN", "yaw_moment_kNm", "roll_moment_kNm", "drift_m_s")
+
+
+@dataclass(frozen=True)
+class TruckEstimatorDesign:
+    """Steady-state Kalman filter of the offset-free truck MPC (standard deviations per sample).
+
+    Disturbance model (integrating, held over the MPC horizon), w = [F_y (kN), M_z (kN m),
+    M_x (kN m), Ẏ drift (m/s)]:
+
+    * **F_y and M_z are input disturbances on the lateral and yaw rows**: the side wind enters the
+      plant exactly there (spec §1, §2.2 Eqs. 2–3, §2.6: lateral force F_w and yaw moment M_w),
+      so an input disturbance on those channels is the physical model of the unmeasured gust and
+      also takes up the steady force/moment errors of wrong cornering stiffnesses or masses;
+    * **M_x on the roll row** takes up steady roll errors (m_s h, k_φ mismatch under the env's
+      ``param_randomization``) that F_y and M_z cannot;
+    * **the Ẏ drift on the Y row** takes up the kinematic error of the linear row Ẏ = v_y + v_x ψ
+      (A12) at the 10° crab (v_x(ψ − tan ψ) ≈ 0.03 m/s) and a speed different from the design
+      speed (braking, other scenarios).
+
+    With these four the stationary points of the plant (ψ̇ = φ̇ = 0, every measured state
+    constant) are consistent with the augmented model for some constant w (its four columns span
+    the four dynamic rows v̇_y, Ẏ, ψ̈, φ̈), so the estimate has no bias there and the MPC, which
+    predicts with ŵ held, has no steady offset (``vehgym.control.estimators``).  Output
+    disturbances on Y alone (MATLAB's default for a measured output) would also remove the Y
+    offset, but would not tell the MPC how the wind moves yaw and roll during the transient.
+
+    ``sigma_y`` is the measurement noise the filter assumes, per state [v_y, Y, ψ̇, ψ, φ̇, φ]: the
+    env's documented ``sensor_noise=1`` level (:data:`vehgym.envs.truck_rollover.SENSOR_NOISE_STD`).
+    """
+
+    sigma_x: tuple[float, ...] = (0.02, 1e-3, 5e-3, 1e-4, 5e-3, 1e-4)
+    sigma_w: tuple[float, ...] = (0.3, 0.3, 0.3, 0.02, 0.01)
+    sigma_y: tuple[float, ...] = (0.05, 0.02, 0.005, 0.005, 0.005, 0.005, 0.01)
+    # Alternative to the LTR target: an output disturbance on LTR estimated from the measured
+    # LTR (MATLAB's default for a measured output); same offset (0.002 m on the paper case),
+    # one more explicit-law parameter, no robustness gain measured.
+    ltr_disturbance: bool = False
+    ltr_target: bool = True
 
 
 @dataclass(frozen=True)
@@ -59,6 +112,14 @@ class TruckMPCDesign:
     v_design: float | None = None  # model speed, m/s; None: the scenario's speed at each reset
     preview: bool = True  # False: Y_ref and δ_f held at their current values (MATLAB's
     # explicit-MPC convention; what the explicit law is built on)
+    # Offset-free design (state and disturbance estimate, the MPC toolbox default, spec §7);
+    # None: the measured state and no disturbance model (the paper's printed design, A9).
+    estimator: TruckEstimatorDesign | None = TruckEstimatorDesign()
+
+
+#: The design as the paper prints it (spec §3–§4 with the Table 2 guesses of the sweep): the
+#: measured state, the wind unmodelled (A9), tuned on the nominal plant.  ``mpc-paper``.
+PAPER_DESIGN = TruckMPCDesign(estimator=None)
 
 
 class TruckMPC(Controller):
@@ -72,6 +133,7 @@ class TruckMPC(Controller):
         self.design = design or TruckMPCDesign()
         self.name = name
         self.mpc: LinearMPC | None = None
+        self.kf: SteadyStateKalman | None = None
         self._key: tuple[Any, ...] | None = None
 
     # ------------------------------------------------------------------ set-up
@@ -85,8 +147,40 @@ class TruckMPC(Controller):
         if d.braking:
             B[:, 1:] *= 1e3  # inputs in kN for conditioning
         C = np.vstack([lin.C, np.eye(6)[2]])  # [Y, LTR, yaw rate]
-        Ad, Bd, Bdd = discretize(lin.A, B, lin.B_d, d.Ts, method="zoh")
-        model = LinearModel(A=Ad, B=Bd, C=C, Bd=Bdd)
+        Bdist = lin.B_d
+        if d.estimator is not None:
+            nw = 5 if d.estimator.ltr_disturbance else 4
+            Bw = np.zeros((6, nw))
+            Bw[:, :3] = load_inputs(p) * 1e3  # kN, kN m
+            Bw[1, 3] = 1.0  # Ẏ drift, m/s
+            Bdist = np.hstack([lin.B_d, Bw])
+        Ad, Bd, Bdd = discretize(lin.A, B, Bdist, d.Ts, method="zoh")
+        assert Bdd is not None
+        Dd = np.zeros((3, Bdd.shape[1]))
+        if d.estimator is not None and d.estimator.ltr_disturbance:
+            Dd[1, 5] = 1.0  # output disturbance on LTR
+        model = LinearModel(A=Ad, B=Bd, C=C, Bd=Bdd, Dd=Dd)
+        self.kf: SteadyStateKalman | None = None
+        if d.estimator is not None:
+            e = d.estimator
+            self._ltr_target = (
+                _ltr_target_gain(lin.A, B[:, 0], Bdist, lin.C[1])
+                if e.ltr_target
+                else np.zeros(Bdist.shape[1])
+            )
+            nw = Bdd.shape[1] - 1
+            Cy = np.vstack([np.eye(6), lin.C[1:2]]) if e.ltr_disturbance else np.eye(6)
+            self.kf = SteadyStateKalman(
+                Ad,
+                Bd,
+                Cy,
+                Bw=Bdd[:, 1:],
+                Cw=np.vstack([np.zeros((6, nw)), Dd[1:2, 1:]]) if e.ltr_disturbance else None,
+                Bm=Bdd[:, :1],
+                Q_x=np.square(e.sigma_x),
+                Q_w=np.square(e.sigma_w[:nw]),
+                R=np.square(e.sigma_y[: Cy.shape[0]]),
+            )
         r_lim = d.yaw_fraction * p.mu * p.g / v
         dr_max = math.radians(d.delta_r_max_deg)
         ddr = math.radians(d.delta_r_rate_deg) * d.Ts
@@ -139,6 +233,9 @@ class TruckMPC(Controller):
         self._every = int(round(every))
         self._step = 0
         self._held = np.zeros(3, dtype=np.float32)
+        self._x_est: np.ndarray | None = None
+        self._w_est = np.zeros(self.kf.nw if self.kf is not None else 0)
+        self._kf_started = False
 
     # ------------------------------------------------------------------ control law
     def state_from_obs(self, obs: np.ndarray) -> np.ndarray:
@@ -165,6 +262,30 @@ class TruckMPC(Controller):
         self._held = self._solve(obs)
         return self._held
 
+    def estimate(self, obs: np.ndarray) -> None:
+        """One estimator step at a sample: time update with the input applied over the last
+        sample (what the env actually applied: gated brakes, clipped steer), then the measurement
+        update with this observation.  No-op without an estimator."""
+        if self.kf is None:
+            return
+        x = self.state_from_obs(obs)
+        y = np.append(x, float(obs[self._i["ltr"]])) if self.kf.ny == 7 else x
+        if self._kf_started:
+            self.kf.predict(self._u_applied, self._df_applied)
+        else:
+            self.kf.reset(x0=x)
+            self._kf_started = True
+        self._x_est, self._w_est = self.kf.update(y)
+
+    def _record_applied(self, a: np.ndarray) -> None:
+        env, p = self.env, self._p
+        u = np.zeros(self._nu)
+        u[0] = float(a[0]) * env.delta_r_max
+        if self._nu == 3:
+            u[1:] = np.maximum(np.asarray(a[1:], float), 0.0) * env.brake_torque_max / p.r_w / 1e3
+        self._u_applied = u
+        self._df_applied = np.array([float(env.scenario.delta_f(env.time))])
+
     def qp_arguments(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         """The MPC's parameters at this step: state, previous input, previews and input bounds.
 
@@ -172,7 +293,7 @@ class TruckMPC(Controller):
         override replaces the configured bounds, so the brake-force bounds are passed too.
         """
         d, env, i = self.design, self.env, self._i
-        x = self.state_from_obs(obs)
+        x = self._x_est if self.kf is not None and self._x_est is not None else self.state_from_obs(obs)
         if d.preview:
             t_r = env.time + d.Ts * np.arange(1, d.Hp + 1)
             t_d = env.time + d.Ts * np.arange(d.Hp)
@@ -186,7 +307,7 @@ class TruckMPC(Controller):
         lo, hi = min(lo, hi), max(lo, hi)
         u_min = np.array([lo, 0.0, 0.0][: self._nu])
         u_max = np.array([hi, d.rho_max_kN, d.rho_max_kN][: self._nu])
-        return {
+        out = {
             "x": x,
             "u_prev": self._u_prev.copy(),
             "y_ref": env.scenario.y_ref(t_r),
@@ -194,21 +315,48 @@ class TruckMPC(Controller):
             "u_min": u_min,
             "u_max": u_max,
         }
+        if self.kf is not None:
+            out["w"] = self._w_est.copy()
+        return out
 
     def solve_qp(self, args: dict[str, np.ndarray]) -> np.ndarray:
         """Implicit MPC: first move u0 of the QP for ``args`` (solver status in ``last_solution``)."""
-        Hp = self.design.Hp
-        r = np.column_stack([args["y_ref"], np.zeros(Hp), np.zeros(Hp)])
         assert self.mpc is not None, "reset(env) builds the MPC"
         sol = self.mpc.solve(
             args["x"],
             args["u_prev"],
-            r,
-            args["delta_f"][:, None],
+            self.references(args),
+            self.d_preview(args),
             u_bounds=(args["u_min"], args["u_max"]),
         )
         self.last_solution = sol
         return np.asarray(sol.u0, float)
+
+    def references(self, args: dict[str, np.ndarray]) -> np.ndarray:
+        """(Hp, 3) references of [Y, LTR, ψ̇]: the previewed Y_ref, LTR target, 0 (zero weight).
+
+        Without an estimator the LTR reference is 0 (spec A17).  With it, the LTR reference is the
+        *steady-state target* of the model's LTR row (offset-free MPC with a target calculation,
+        Muske & Rawlings 1993): the state-only LTR row (A13) reads −0.12 at the paper's 10° crab
+        where the plant's LTR is 0 (it drops the δ_f, δ_r feedthrough, spec §3.2), and tracking 0
+        against it traded 0.15 m of steady Y offset for a fictitious LTR.  The target is the row's
+        value at the model steady state (ψ̇ = φ̇ = 0, Ẏ = 0, no braking) for the previewed δ_f and
+        the held ŵ: affine in both, so the explicit law keeps its affine parameter.
+        """
+        y_ref = np.asarray(args["y_ref"], float)
+        ltr = np.zeros_like(y_ref)
+        if "w" in args:
+            df = np.asarray(args["delta_f"], float)
+            df_next = np.append(df[1:], df[-1])  # r[k] is y[k+1]: the δ_f one sample later
+            ltr = self._ltr_target[0] * df_next + float(self._ltr_target[1:] @ args["w"])
+        return np.column_stack([y_ref, ltr, np.zeros_like(y_ref)])
+
+    def d_preview(self, args: dict[str, np.ndarray]) -> np.ndarray:
+        """(Hp, nd) disturbance preview: δ_f, and the estimate ŵ held over the horizon."""
+        df = np.asarray(args["delta_f"], float)[:, None]
+        if "w" not in args:
+            return df
+        return np.hstack([df, np.tile(np.asarray(args["w"], float), (df.shape[0], 1))])
 
     def to_action(self, u: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """Normalized env action from the MPC input u = [δ_r, ρ_rl, ρ_rr] (rad, kN)."""
@@ -218,9 +366,11 @@ class TruckMPC(Controller):
         if self._nu == 3:
             vx = max(float(obs[self._i["v_x"]]), 1.0)
             a[1:] = self.brake_command(np.asarray(u[1:]) * 1e3, float(obs[self._i["yaw_rate"]]), vx)
+        self._record_applied(a)
         return a
 
     def _solve(self, obs: np.ndarray) -> np.ndarray:
+        self.estimate(obs)
         return self.to_action(self.solve_qp(self.qp_arguments(obs)), obs)
 
     def brake_command(self, rho: np.ndarray, yaw_rate: float, vx: float) -> np.ndarray:
@@ -246,9 +396,33 @@ class TruckMPC(Controller):
         return s
 
 
+def _ltr_target_gain(A: np.ndarray, b_dr: np.ndarray, Bdist: np.ndarray, c_ltr: np.ndarray):
+    """Gain g with LTR_row(x_ss) = g · [δ_f, w]: the continuous model's steady state with
+    ψ̇ = φ̇ = 0 and Ẏ = 0, solved for (v_y, ψ, φ, δ_r) from the rows v̇_y, Ẏ, ψ̈, φ̈ = 0."""
+    rows, cols = [0, 1, 2, 4], [0, 3, 5]
+    M = np.column_stack([A[np.ix_(rows, cols)], b_dr[rows]])
+    z = np.linalg.solve(M, -Bdist[rows])  # (4, 1 + nw): per unit δ_f and w
+    return c_ltr[cols] @ z[:3]
+
+
 def make_ars_mpc() -> TruckMPC:
     return TruckMPC(replace(TruckMPCDesign(), braking=False), name="ars-mpc")
 
 
 def make_mpc() -> TruckMPC:
     return TruckMPC(TruckMPCDesign(), name="mpc")
+
+
+#: ``mpc`` with a 5x LTR weight: 0 failures under ``param_randomization=0.2`` where ``mpc``
+#: rolls over (README "Off the paper case"), at the price of a slow, lightly damped settling on
+#: the paper case (|Y - 10| 0.39 m over the last 3 s).
+ROBUST_DESIGN = TruckMPCDesign(q_ltr=50.0)
+
+
+def make_mpc_robust() -> TruckMPC:
+    return TruckMPC(ROBUST_DESIGN, name="mpc-robust")
+
+
+def make_mpc_paper() -> TruckMPC:
+    """``mpc`` without the estimator: the measured state and the wind unmodelled (spec A9)."""
+    return TruckMPC(PAPER_DESIGN, name="mpc-paper")

@@ -50,6 +50,26 @@ Zero action is the uncontrolled truck.  Out-of-range actions are clipped and cou
 τ = ``preview_horizon`` / P (defaults 1.5 s and P = 5).  The wind is unmeasured (spec §1, A9)
 and not observed.
 
+**Sensor noise** (``sensor_noise``, default 0: none).  Zero-mean white Gaussian noise, drawn from
+``np_random`` at every observation, is added to the measured channels with the standard
+deviations of :data:`SENSOR_NOISE_STD` times ``sensor_noise`` (``sensor_noise=1`` is the
+documented level: an automotive-grade IMU and RTK-GNSS/INS, the paper's sensing remark of spec
+§2.7), then the observation is clipped to its bounds again:
+
+| channel | σ at ``sensor_noise=1`` | sensor |
+|---|---|---|
+| v_x, v_y | 0.05 m/s | wheel speeds / GNSS-INS velocity |
+| yaw_rate, roll_rate | 0.005 rad/s (0.3 °/s) | MEMS gyro |
+| psi, phi | 0.005 rad (0.3°) | GNSS-INS attitude |
+| a_y | 0.05 m/s² | MEMS accelerometer |
+| ltr | 0.01 | load estimate |
+| lateral_error | 0.02 m | RTK-GNSS position (one draw also enters every ``y_ref_rel_i`` with the opposite sign, since they are Y_ref − Y) |
+| delta_f | 0.001 rad | steering-angle sensor |
+
+The previously applied inputs, the yaw-rate limit and the δ_f preview are known, not measured
+(no noise).  A dict ``{channel: σ}`` sets absolute standard deviations of the listed channels
+instead.  ``info`` always reports the true values.
+
 ## Reward
 
 ``reward = -min(ℓ / cost_scale, cost_cap) - lift_penalty · [a side lifted]`` with the stage cost
@@ -74,7 +94,7 @@ never cheaper than continuing.  Safety and performance numbers are reported sepa
 ## Arguments
 
 ``gym.make("TruckRollover-v0", scenario="paper", dt=0.02, params=None, nominal_params=None,
-param_randomization=0.0, cost=None, preview_horizon=1.5, preview_points=5,
+param_randomization=0.0, sensor_noise=0.0, cost=None, preview_horizon=1.5, preview_points=5,
 delta_r_max_deg=15.0, brake_torque_max=20000.0, rollover_lift_time=0.5,
 max_lateral_error=30.0, max_substep=1e-3, render_mode=None)``
 
@@ -84,6 +104,8 @@ max_lateral_error=30.0, max_substep=1e-3, render_mode=None)``
   overrides for the true plant / what controllers see (default: equal).
 * ``param_randomization``: ε ≥ 0; at each reset m_s, h, I_xx, k_φ, C_f, C_r of the true plant are
   scaled by U(1 − ε, 1 + ε) (nominal unchanged).
+* ``sensor_noise``: a scale in [0, 10] of :data:`SENSOR_NOISE_STD` or a dict of per-channel σ
+  (see "Sensor noise" above).
 * ``cost``: :class:`~vehgym.envs.truck_cost.TruckCostWeights` or a dict of overrides.
 
 ## Version history
@@ -121,7 +143,7 @@ from .truck_cost import TruckCostWeights
 from .truck_scenarios import TruckScenario, make_scenario
 from .truck_step import INFO_KEYS, TruckRows, TruckStepConfig, observe_rows, step_rows
 
-__all__ = ["TruckRolloverEnv", "OBS_NAMES", "OBS_INDEX"]
+__all__ = ["TruckRolloverEnv", "OBS_NAMES", "OBS_INDEX", "SENSOR_NOISE_STD"]
 
 ENV_ID = "TruckRollover-v0"
 _BASE_OBS = (
@@ -141,6 +163,19 @@ _BASE_OBS = (
     ("prev_brake_rr", -1.0, 1.0),
 )
 _RANDOMIZED = ("m_s", "h", "I_xx", "k_phi", "C_f", "C_r")
+#: Standard deviation of the observation noise per channel at ``sensor_noise=1`` (module doc).
+SENSOR_NOISE_STD: dict[str, float] = {
+    "v_x": 0.05,
+    "v_y": 0.05,
+    "yaw_rate": 0.005,
+    "psi": 0.005,
+    "phi": 0.005,
+    "roll_rate": 0.005,
+    "a_y": 0.05,
+    "ltr": 0.01,
+    "lateral_error": 0.02,
+    "delta_f": 0.001,
+}
 
 #: Documented physical range of each truck parameter an override may set (``params`` /
 #: ``nominal_params``), checked at construction together with TruckParams' own consistency
@@ -215,6 +250,7 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         params: TruckParams | dict | None = None,
         nominal_params: TruckParams | dict | None = None,
         param_randomization: float = 0.0,
+        sensor_noise: float | dict[str, float] = 0.0,
         cost: TruckCostWeights | dict | None = None,
         preview_horizon: float = 1.5,
         preview_points: int = 5,
@@ -255,6 +291,7 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         # 1 ms is the sub-step proved against Radau (tests/test_truck_physics.py); RK4 on the
         # wheel-spin modes needs <= 1 ms, and below 0.1 ms a step only costs time (10x at 0.1 ms).
         max_substep = check_number(ENV_ID, "max_substep", max_substep, 1e-4, 1e-3, unit="s")
+        noise_std = _sensor_noise_std(sensor_noise)
         if isinstance(scenario, str):
             check_choice(ENV_ID, "scenario", scenario, ["paper", "benign", "random"])
         elif not isinstance(scenario, TruckScenario):
@@ -298,6 +335,11 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         names, low, high = _obs_layout(preview_points)
         self.obs_names = names
         self.obs_index = {n: i for i, n in enumerate(names)}
+        self.sensor_noise_std = noise_std  # per channel name, absolute
+        self._noise = np.zeros(len(names))
+        for n, sd in noise_std.items():
+            self._noise[self.obs_index[n]] = sd
+        self._noisy = bool(np.any(self._noise > 0))
         self._obs_low, self._obs_high = low, high
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
@@ -430,7 +472,7 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         self._record_history()
         if self.render_mode == "human":
             self.render()
-        return obs[0], dict(zip(INFO_KEYS, info[0].tolist(), strict=True))
+        return self.add_sensor_noise(obs[0]), dict(zip(INFO_KEYS, info[0].tolist(), strict=True))
 
     def step(self, action):
         if self.scenario is None:
@@ -452,12 +494,23 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         if self.render_mode == "human":
             self.render()
         return (
-            obs[0],
+            self.add_sensor_noise(obs[0]),
             float(reward[0]),
             terminated,
             truncated,
             dict(zip(INFO_KEYS, info[0].tolist(), strict=True)),
         )
+
+    def add_sensor_noise(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` plus this step's sensor noise (module doc), clipped to the bounds; unchanged
+        (no draw, so the noise-free RNG stream stays as it was) when ``sensor_noise`` is 0."""
+        if not self._noisy:
+            return obs
+        n = self.np_random.normal(size=obs.size) * self._noise
+        p0 = len(_BASE_OBS)
+        n[p0 : p0 + self.preview_points] = -n[self.obs_index["lateral_error"]]
+        out = np.clip(obs + n, self._obs_low, self._obs_high)
+        return out.astype(np.float32)
 
     def _record_history(self) -> None:
         """Append (t, LTR, ψ̇ / ψ̇_lim) to the history strip the renderer draws (every step, so
@@ -495,6 +548,21 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         )
 
 
+def _sensor_noise_std(spec: Any) -> dict[str, float]:
+    """Validated ``sensor_noise`` (scale of :data:`SENSOR_NOISE_STD`, or {channel: σ}) as σ per channel."""
+    if isinstance(spec, dict):
+        reject_unknown_kwargs(
+            f"{ENV_ID} sensor_noise",
+            {k: v for k, v in spec.items() if k not in SENSOR_NOISE_STD},
+            SENSOR_NOISE_STD,
+        )
+        return {
+            k: check_number(ENV_ID, f"sensor_noise[{k!r}]", v, 0.0, 10.0) for k, v in spec.items()
+        }
+    scale = check_number(ENV_ID, "sensor_noise", spec, 0.0, 10.0)
+    return {k: scale * v for k, v in SENSOR_NOISE_STD.items()}
+
+
 _VALID_KWARGS = (
     "render_mode",
     "scenario",
@@ -502,6 +570,7 @@ _VALID_KWARGS = (
     "params",
     "nominal_params",
     "param_randomization",
+    "sensor_noise",
     "cost",
     "preview_horizon",
     "preview_points",

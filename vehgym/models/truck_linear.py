@@ -27,7 +27,7 @@ import numpy as np
 
 from .truck_params import TruckParams
 
-__all__ = ["LinearTruckModel", "linear_truck_model", "LIN_STATE_NAMES"]
+__all__ = ["LinearTruckModel", "linear_truck_model", "load_inputs", "LIN_STATE_NAMES"]
 
 LIN_STATE_NAMES = ("v_y", "Y", "yaw_rate", "psi", "roll_rate", "phi")
 
@@ -106,3 +106,21 @@ def linear_truck_model(
         D[1, 0] = c * w * Cr
         Dd[1, 0] = c * w * Cf
     return LinearTruckModel(A, B, Bd, C, D, Dd, float(v_x))
+
+
+def load_inputs(p: TruckParams, roll_mass: str = "sprung") -> np.ndarray:
+    """(6, 3) continuous input columns of an external lateral force F_y (N, at the CG), yaw
+    moment M_z (N m) and roll moment M_x (N m) on the state [v_y, Y, ψ̇, ψ, φ̇, φ].
+
+    They enter the right-hand sides of the lateral, yaw and roll rows of the mass-matrix form
+    above, as the side wind does in the plant (spec §2.2 Eqs. 2–3: F_w, M_w); independent of v_x.
+    """
+    if roll_mass not in ("sprung", "total"):
+        raise ValueError(f"roll_mass must be 'sprung' or 'total', got {roll_mass!r}")
+    mr = p.m_s if roll_mass == "sprung" else p.m
+    h = p.h
+    M = np.array([[p.m, 0.0, -mr * h], [0.0, p.I_zz, 0.0], [-mr * h, 0.0, p.I_xx + mr * h * h]])
+    acc = np.linalg.inv(M)  # columns: unit F_y, M_z, M_x
+    B = np.zeros((6, 3))
+    B[[0, 2, 4]] = acc
+    return B

@@ -214,7 +214,11 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
         else []
     )
     off = []
-    if env_id == "TruckRollover-v0" and args.seeds and (args.param_randomization or args.sensor_noise):
+    if (
+        env_id == "TruckRollover-v0"
+        and args.seeds
+        and (args.param_randomization or args.sensor_noise)
+    ):
         kw = {"param_randomization": args.param_randomization, "sensor_noise": args.sensor_noise}
         off = evaluate(
             env_id,

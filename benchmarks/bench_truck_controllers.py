@@ -1,58 +1,121 @@
 #!/usr/bin/env python
 """Per-step controller time (p50 / p99 / max, ms) of the TruckRollover-v0 reference policies on
-the paper scenario, and the QP solve time of each MPC backend.
+the paper scenario, the per-solve time of the MPCs with and without the estimator, the explicit
+law's point location (walk vs scan) and the cost of building ``empc`` instances.
 
-    python benchmarks/bench_truck_controllers.py [--repeats 3]
+    python benchmarks/bench_truck_controllers.py [--repeats 3] [--held-out 20]
 
 The MPCs solve once per sample Ts (every second 20 ms env step by default); "per solve" rows
-count only the QP calls, "per step" rows every predict() call.
+time ``solve_qp`` (QP assembly + solve for ``mpc``; point location + affine map, or the
+implicit fallback, for ``empc``), "per step" rows every predict() call.  Point location is
+measured over the paper scenario and ``--held-out`` randomized seeds from 1000 (not used to
+build the laws).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import time
 
 import gymnasium as gym
 import numpy as np
 
 import vehgym  # noqa: F401
 from vehgym.baselines import available, make
+from vehgym.baselines.truck_empc import TruckEMPC
 from vehgym.baselines.truck_mpc import TruckMPC, TruckMPCDesign
 from vehgym.evaluation import rollout
+
+
+def _timed(ctrl):
+    times: list[float] = []
+    inner = ctrl.solve_qp
+
+    def solve_qp(args):
+        t0 = time.perf_counter()
+        u = inner(args)
+        times.append(time.perf_counter() - t0)
+        return u
+
+    ctrl.solve_qp = solve_qp
+    return times
+
+
+def _row(name, t_ms, extra=""):
+    t = np.asarray(t_ms)
+    print(
+        f"{name:28s} {np.percentile(t, 50):9.4f} {np.percentile(t, 99):9.4f} {t.max():9.4f}  {extra}"
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--held-out", type=int, default=20)
     args = ap.parse_args()
-    policies = {
-        name: (lambda n=name: make(n, "TruckRollover-v0")) for name in available("TruckRollover-v0")
-    }
-    policies["mpc (osqp)"] = lambda: TruckMPC(
-        dataclasses.replace(TruckMPCDesign(), backend="osqp"), name="mpc-osqp"
-    )
-    policies["ars-mpc (osqp)"] = lambda: TruckMPC(
-        dataclasses.replace(TruckMPCDesign(), backend="osqp", braking=False)
-    )
-    print(
-        f"{'policy':18s} {'step p50':>9s} {'step p99':>9s} {'solve p50':>10s} {'solve p99':>10s} {'solve max':>10s}  (ms)"
-    )
-    for name, factory in policies.items():
-        steps, solves = [], []
+
+    print("per step on the paper scenario (ms):      p50       p99       max")
+    for name in available("TruckRollover-v0"):
+        steps = []
         for _ in range(args.repeats):
             env = gym.make("TruckRollover-v0")
-            ctrl = factory()
-            ep = rollout(env, ctrl, seed=0, policy_name=name)
+            ep = rollout(env, make(name, env), seed=0, policy_name=name)
             steps.append(ep.trajectory["controller_time_s"] * 1e3)
-            if getattr(ctrl, "mpc", None) is not None:
-                solves.append(np.asarray(ctrl._times[:: ctrl._every]) * 1e3)
-        st = np.concatenate(steps)
-        so = np.concatenate(solves) if solves else np.array([np.nan])
-        print(
-            f"{name:18s} {np.percentile(st, 50):9.4f} {np.percentile(st, 99):9.4f} "
-            f"{np.percentile(so, 50):10.4f} {np.percentile(so, 99):10.4f} {np.max(so):10.4f}"
-        )
+        _row(name, np.concatenate(steps))
+
+    print("\nper solve, paper + held-out seeds (ms):   p50       p99       max")
+    seeds = [(0, "paper")] + [(1000 + i, "random") for i in range(args.held_out)]
+    variants = {
+        "mpc (daqp, estimator)": lambda: make("mpc", "TruckRollover-v0"),
+        "mpc (daqp, no estimator)": lambda: make("mpc-paper", "TruckRollover-v0"),
+        "mpc (osqp, estimator)": lambda: TruckMPC(
+            dataclasses.replace(TruckMPCDesign(), backend="osqp")
+        ),
+        "empc (walk, estimator)": lambda: make("empc", "TruckRollover-v0"),
+        "empc (walk, no estimator)": lambda: make("empc-paper", "TruckRollover-v0"),
+        "empc (scan, estimator)": lambda: _scan(make("empc", "TruckRollover-v0")),
+    }
+    for label, factory in variants.items():
+        t_all, steps_all, fallbacks, solves = [], [], 0, 0
+        for seed, sc in seeds:
+            ctrl = factory()
+            times = _timed(ctrl)
+            rollout(gym.make("TruckRollover-v0", scenario=sc), ctrl, seed=seed)
+            t_all += times
+            if isinstance(ctrl, TruckEMPC):
+                fallbacks += ctrl.fallbacks
+                solves += len(ctrl.regions)
+                steps_all += ctrl.law.walk_steps
+        extra = ""
+        if solves:
+            w = np.asarray(steps_all) if steps_all else np.zeros(1)
+            extra = (
+                f"fallbacks {fallbacks}/{solves}; walk facets crossed p50 {np.percentile(w, 50):.0f}"
+                f" p99 {np.percentile(w, 99):.0f} max {w.max():.0f}"
+            )
+        _row(label, np.asarray(t_all) * 1e3, extra)
+
+    print("\nbuilding controllers (ms)")
+    env = gym.make("TruckRollover-v0")
+    env.reset(seed=0)
+    for name in ("empc", "empc", "empc", "mpc"):
+        t0 = time.perf_counter()
+        make(name, env)
+        print(f"  make({name!r}, env): {1e3 * (time.perf_counter() - t0):9.2f}")
+
+
+def _scan(ctrl: TruckEMPC) -> TruckEMPC:
+    """``empc`` with the old scan point location (last region, neighbours, every region)."""
+    inner = ctrl.reset
+
+    def reset(env):
+        inner(env)
+        if ctrl.law is not None:
+            ctrl.law.method = "scan"
+
+    ctrl.reset = reset
+    return ctrl
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ from vehgym.agents import shipped_agents
 from vehgym.baselines import make
 from vehgym.evaluation import rollout
 
-POLICIES = ("none", "feedback", "mpc", "mpc-paper", "mpc-robust", "empc", "empc-paper", "sb3-ppo")
+POLICIES = ("none", "feedback", "mpc", "mpc-paper", "ars-mpc", "empc", "empc-paper", "sb3-ppo")
 
 
 def _policy(name: str, env):
@@ -36,7 +36,9 @@ def _policy(name: str, env):
 
 def table(policies, seeds, env_kwargs, title):
     print(f"\n{title}")
-    print(f"{'policy':12s} {'failures':>9s} {'return':>9s} {'peak LTR':>9s} {'offset m':>9s}  failed seeds")
+    print(
+        f"{'policy':12s} {'failures':>9s} {'return':>9s} {'peak LTR':>9s} {'offset m':>9s}  failed seeds"
+    )
     for name in policies:
         fails, rets, peaks, offs = [], [], [], []
         for s in seeds:
@@ -71,7 +73,7 @@ def main() -> None:
         f"param_randomization=0.2, randomized scenarios, seeds {args.first}-{args.first + args.seeds - 1}",
     )
     table(
-        [p for p in ("mpc", "mpc-robust", "empc") if p in pols],
+        [p for p in ("mpc", "empc") if p in pols],
         range(args.first, args.first + 20),
         {"scenario": "random", "sensor_noise": 1.0},
         f"sensor_noise=1, randomized scenarios, seeds {args.first}-{args.first + 19}",

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from vehgym.baselines.explicit_mpc import ExplicitLaw, solve_exact
+from vehgym.baselines.explicit_mpc import ExplicitLaw, active_set_of, solve_exact
 from vehgym.baselines.truck_empc import EMPC_DESIGN, TruckEMPC, pack_theta
 from vehgym.baselines.truck_mpc import TruckMPC
 from vehgym.evaluation import rollout
@@ -121,3 +121,33 @@ def test_speed_scheduled_law_follows_the_scenario_speed():
         gym.make("TruckRollover-v0", scenario="random"), TruckMPC(EMPC_DESIGN), seed=1017
     )
     assert fixed.metrics["rollover"] == 1.0
+
+
+def test_walk_point_location_agrees_with_the_scan_and_is_bounded(paper):
+    """The region-graph walk (bounded: at most max_walk facets) returns the same input as the
+    exhaustive scan wherever both answer, on the paper closed loop in order."""
+    empc, _, _ = paper
+    walk, scan = empc.law.fresh(), empc.law.fresh()
+    scan.method = "scan"
+    both = 0
+    for th in empc.thetas:
+        dw, jw = walk.evaluate(th)
+        ds, js = scan.evaluate(th)
+        if jw < 0 and js >= 0:  # a walk miss: the controller anchors on the QP's active set
+            z, flag = solve_exact(walk.qp, th)
+            walk.anchor(th, active_set_of(walk.qp, th, z))
+        if jw >= 0 and js >= 0:
+            both += 1
+            assert np.max(np.abs(dw - ds)) <= 1e-9
+    assert both >= 0.95 * len(empc.thetas)
+    assert max(walk.walk_steps) <= walk.max_walk
+
+
+def test_laws_are_built_once_per_process():
+    env = gym.make("TruckRollover-v0")
+    env.reset(seed=0)
+    a, b = TruckEMPC(), TruckEMPC()
+    a.reset(env)
+    b.reset(env)
+    assert a.law is not b.law  # own point-location state ...
+    assert a.law.H_all is b.law.H_all  # ... over the same regions

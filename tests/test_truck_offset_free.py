@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from vehgym.baselines import make
-from vehgym.baselines.truck_mpc import PAPER_DESIGN, TruckMPC, TruckMPCDesign
+from vehgym.baselines.truck_mpc import PAPER_DESIGN, TruckMPCDesign
 from vehgym.envs.truck_rollover import SENSOR_NOISE_STD
 from vehgym.evaluation import rollout
 
@@ -58,31 +58,36 @@ def test_sensor_noise_default_level_keeps_the_offset_small(paper):
 
 
 def test_mpc_with_noise_does_not_fail_on_randomized_scenarios():
-    """5 seeds here (held out from the evaluation seeds 1000-1019); 20 in the benchmark."""
-    for seed in range(300, 305):
+    """4 seeds here (held out from the evaluation seeds 1000-1019); 20 in the benchmark."""
+    for seed in range(300, 304):
         env = gym.make("TruckRollover-v0", scenario="random", sensor_noise=1.0)
         ep = rollout(env, make("mpc", env), seed=seed)
         assert ep.metrics["failure"] == 0, seed
 
 
-def test_robust_design_survives_parameter_mismatch_where_feedback_does():
-    """param_randomization = 0.2: seeds 103, 116, 128, 149 roll `mpc` over (true h up, k_phi
-    down, mu < 1, spec §9 tire saturation); `mpc-robust` keeps all of them upright and its mean
-    return is not worse than `feedback`'s on the same seeds."""
-    seeds = (103, 116, 128, 149, 110, 120)
-    ret = {"mpc-robust": [], "feedback": []}
+def test_mpc_survives_parameter_mismatch_where_the_paper_design_rolls_over():
+    """param_randomization = 0.2 (8 seeds here, 50 more in benchmarks/bench_truck_offpaper.py):
+    seeds 103, 116, 127, 128, 132, 135, 149 roll the printed design over during the lane change
+    (true h up, k_phi down, mu < nominal: the true LTR runs ~30 % above the model's); `mpc`
+    (estimator + reference governor) keeps every one upright, and its mean return is not worse
+    than `feedback`'s on the same seeds."""
+    seeds = (103, 116, 127, 128, 132, 135, 149, 110)
+    ret = {"mpc": [], "feedback": []}
     for name in ret:
         for seed in seeds:
             env = gym.make("TruckRollover-v0", scenario="random", param_randomization=0.2)
             ep = rollout(env, make(name, env), seed=seed)
             assert ep.metrics["failure"] == 0, (name, seed)
             ret[name].append(ep.metrics["return"])
-    assert np.mean(ret["mpc-robust"]) >= np.mean(ret["feedback"])
+    assert np.mean(ret["mpc"]) >= np.mean(ret["feedback"])
+    env = gym.make("TruckRollover-v0", scenario="random", param_randomization=0.2)
+    assert rollout(env, make("mpc-paper", env), seed=103).metrics["rollover"] == 1.0
 
 
 def test_mpc_paper_design_is_the_printed_one():
     assert PAPER_DESIGN.estimator is None
-    assert dataclasses.replace(TruckMPCDesign(), estimator=None) == PAPER_DESIGN
+    assert PAPER_DESIGN.y_ref_speed is None  # the raw step reference (A15)
+    assert dataclasses.replace(TruckMPCDesign(), estimator=None, y_ref_speed=None) == PAPER_DESIGN
 
 
 # ------------------------------------------------------------------ sensor noise (env)

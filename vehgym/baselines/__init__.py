@@ -73,18 +73,17 @@ def _load_builtin() -> None:
     _loaded = True
     from .truck_empc import make_empc, make_empc_paper
     from .truck_feedback import TruckFeedbackController
-    from .truck_mpc import make_ars_mpc, make_mpc, make_mpc_paper, make_mpc_robust
+    from .truck_mpc import make_ars_mpc, make_mpc, make_mpc_paper
 
     register_controller("TruckRollover-v0", "none", ZeroController)
     register_controller("TruckRollover-v0", "feedback", TruckFeedbackController)
     register_controller("TruckRollover-v0", "ars-mpc", make_ars_mpc)
     register_controller("TruckRollover-v0", "mpc", make_mpc)
     register_controller("TruckRollover-v0", "empc", make_empc)
-    # Issue 12: `mpc`, `ars-mpc`, `empc` are offset-free (estimator); the printed design without
-    # it, and an LTR-weighted design that survives parameter mismatch.
+    # Issue 12: `mpc`, `ars-mpc`, `empc` are offset-free (estimator) with a reference governor;
+    # the printed design (measured state, raw step reference) stays selectable for the paper.
     register_controller("TruckRollover-v0", "mpc-paper", make_mpc_paper)
     register_controller("TruckRollover-v0", "empc-paper", make_empc_paper)
-    register_controller("TruckRollover-v0", "mpc-robust", make_mpc_robust)
 
     from .wheel_slip_controllers import register as _register_wheel_slip
 

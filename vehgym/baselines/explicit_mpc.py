@@ -161,10 +161,31 @@ def _locate(theta, Hs, ks, starts, tol, first, nb_start, nb_idx):
 
 
 @numba.njit(cache=True)
-def _walk(theta0, theta1, Hs, ks, starts, row_nb, tol, j, max_steps):
+def _walk(
+    theta0,
+    theta1,
+    Hs,
+    ks,
+    starts,
+    row_nb,
+    row_label,
+    sw_start,
+    sw_idx,
+    sw_add,
+    sw_rem,
+    tol,
+    j,
+    max_steps,
+):
     """Follow θ(t) = θ0 + t (θ1 − θ0), t ∈ [0, 1], from region j (which holds θ0) through the
-    stored facet neighbours; returns (region holding θ1 or -1, facets crossed)."""
+    stored facet neighbours; returns (region holding θ1 or -1, region reached, facets crossed).
+
+    Where the region across a facet is not the one-constraint neighbour (degenerate crossings:
+    constraint c enters while another leaves, e.g. a rate bound handing over to an amplitude
+    bound), the stored "swap" neighbours (c in, one out; or c out, one in) that hold the point
+    just past the crossing are tried."""
     dim = theta0.shape[0]
+    probe = np.empty(dim)
     t_cur = 0.0
     for step in range(max_steps + 1):
         t_min = 2.0
@@ -186,15 +207,49 @@ def _walk(theta0, theta1, Hs, ks, starts, row_nb, tol, j, max_steps):
                     t_min = t
                     r_min = r
         if r_min < 0:
-            return j, step
+            return j, j, step
         if step == max_steps:
-            return -1, step
+            return -1, j, step
         nb = row_nb[r_min]
         if nb < 0:
-            return -1, step
+            lab = row_label[r_min]
+            c = abs(lab) - 1
+            tp = min(t_min + 1e-6, 1.0)
+            for q in range(dim):
+                probe[q] = theta0[q] + tp * (theta1[q] - theta0[q])
+            for t in range(sw_start[j], sw_start[j + 1]):
+                if (lab > 0 and sw_add[t] == c) or (lab < 0 and sw_rem[t] == c):
+                    cand = sw_idx[t]
+                    if _inside(probe, Hs, ks, starts[cand], starts[cand + 1], 1e3 * tol):
+                        nb = cand
+                        break
+            if nb < 0:
+                return -1, j, step
         j = nb
         t_cur = t_min
-    return -1, max_steps
+    return -1, j, max_steps
+
+
+def _swaps(active_sets: list[tuple[int, ...]]):
+    """CSR lists of the regions whose active set has one constraint swapped (same size, one in,
+    one out), with the constraint added and removed going from the row's region to it."""
+    minus_one: dict[tuple[int, ...], list[tuple[int, int]]] = {}
+    for i, a in enumerate(active_sets):
+        for k in range(len(a)):
+            minus_one.setdefault(a[:k] + a[k + 1 :], []).append((i, a[k]))
+    rows: list[list[tuple[int, int, int]]] = [[] for _ in active_sets]
+    for bucket in minus_one.values():
+        for i, ci in bucket:
+            for j, cj in bucket:
+                if i != j:
+                    rows[i].append((j, cj, ci))  # from i to j: cj added, ci removed
+    start = np.zeros(len(rows) + 1, dtype=np.int64)
+    start[1:] = np.cumsum([len(r) for r in rows])
+    flat = [e for r in rows for e in r]
+    idx = np.array([e[0] for e in flat], dtype=np.int64)
+    add = np.array([e[1] for e in flat], dtype=np.int64)
+    rem = np.array([e[2] for e in flat], dtype=np.int64)
+    return start, idx, add, rem
 
 
 def _neighbours(active_sets: list[tuple[int, ...]]) -> tuple[np.ndarray, np.ndarray]:
@@ -267,9 +322,23 @@ class ExplicitLaw:
         self._nb_start, self._nb_idx = _neighbours(self.active_sets)
         self.index = {a: i for i, a in enumerate(self.active_sets)}
         self.row_neighbour = self._facet_neighbours(labels)
+        self.row_label = np.ascontiguousarray(
+            np.concatenate(labels) if labels else np.zeros(0, np.int64)
+        )
+        self._sw_start, self._sw_idx, self._sw_add, self._sw_rem = _swaps(self.active_sets)
+        # the scan's first candidates: one-constraint neighbours, then swap neighbours
+        rows = [
+            list(self._nb_idx[self._nb_start[j] : self._nb_start[j + 1]])
+            + list(self._sw_idx[self._sw_start[j] : self._sw_start[j + 1]])
+            for j in range(self.n_regions)
+        ]
+        self._nb_start = np.zeros(len(rows) + 1, dtype=np.int64)
+        self._nb_start[1:] = np.cumsum([len(r) for r in rows])
+        self._nb_idx = np.array([j for r in rows for j in r], dtype=np.int64)
         self.method = "walk"
         self.max_walk = 16
         self.walk_steps: list[int] = []
+        self.walk_misses = 0
 
     def _facet_neighbours(self, labels: list[np.ndarray]) -> np.ndarray:
         """Per row of ``H_all``: the stored region across that facet (-1: not stored)."""
@@ -287,7 +356,7 @@ class ExplicitLaw:
         """A copy sharing the (read-only) regions with its own point-location state: one per
         controller instance, so a process builds each law's regions once."""
         c = copy.copy(self)
-        c._last, c._theta_last, c.walk_steps = -1, None, []
+        c._last, c._theta_last, c.walk_steps, c.walk_misses = -1, None, [], 0
         return c
 
     def anchor(self, theta: np.ndarray, active_set: tuple[int, ...]) -> int:
@@ -355,13 +424,18 @@ class ExplicitLaw:
             return -1
         theta = np.ascontiguousarray(theta, dtype=np.float64)
         if self.method == "walk" and self._last >= 0 and self._theta_last is not None:
-            j, steps = _walk(
+            j, reached, steps = _walk(
                 self._theta_last,
                 theta,
                 self.H_all,
                 self.k_all,
                 self.starts,
                 self.row_neighbour,
+                self.row_label,
+                self._sw_start,
+                self._sw_idx,
+                self._sw_add,
+                self._sw_rem,
                 self.tol,
                 self._last,
                 self.max_walk,
@@ -370,10 +444,12 @@ class ExplicitLaw:
             j = int(j)
             if j >= 0:
                 self._last, self._theta_last = j, theta.copy()
-            else:
-                self._last, self._theta_last = -1, None
-            return j
-        # No anchor (an episode's first step) or method "scan": the scan below.
+                return j
+            self.walk_misses += 1
+            # The path left the stored one-constraint / swap neighbours (a crossing that changes
+            # 3+ constraints at once): the scan below, starting at the region the walk reached.
+            self._last = int(reached)
+        # No anchor (an episode's first step), a walk miss, or method "scan": the scan below.
         j = int(
             _locate(
                 np.ascontiguousarray(theta, dtype=np.float64),

@@ -3,7 +3,9 @@
 Same design and QP as :class:`~vehgym.baselines.truck_mpc.TruckMPC` (ARS + DBC, preview), so the
 law is *identical to the implicit MPC wherever it answers* (the paper's claim, spec §4.2, A18).
 The mpQP parameter is θ = [x (6), u_prev (3), Y_ref preview (H_p), δ_f preview (H_p),
-u_min (3), u_max (3)] (the state-dependent Eq. 25 rear-steer bound enters through u_min/u_max).
+u_min (3), u_max (3), ŵ (4)] (the state-dependent Eq. 25 rear-steer bound enters through
+u_min/u_max; ŵ, the estimator's disturbance estimate, only for the offset-free design, whose
+laws are ``truck_empc_of_v<speed>.json``; ``empc-paper`` uses the estimator-free laws).
 Regions come from partial enumeration (:mod:`vehgym.baselines.explicit_mpc`); outside them the
 controller falls back to the implicit QP and counts it (``stats()["fallbacks"]``).
 
@@ -14,7 +16,7 @@ design (with ``v_design`` set) uses that one law only.
 
 Build the stored laws (each keyed by a hash of its QP, so a design change asks for a rebuild)::
 
-    python -m vehgym.baselines.truck_empc build [--speeds 12 13.5 15 16.5 18] [--seeds 40]
+    python -m vehgym.baselines.truck_empc build [--speeds 12 13.5 15 16.5 18] [--seeds 40] [--paper]
 """
 
 from __future__ import annotations
@@ -55,7 +57,14 @@ _LAW_CACHE: dict[tuple[str, str], tuple[ExplicitLaw, dict]] = {}
 
 def pack_theta(args: dict[str, np.ndarray]) -> np.ndarray:
     """θ from :meth:`TruckMPC.qp_arguments`' dict (with ``w``, the disturbance estimate, last)."""
-    parts = [args["x"], args["u_prev"], args["y_ref"], args["delta_f"], args["u_min"], args["u_max"]]
+    parts = [
+        args["x"],
+        args["u_prev"],
+        args["y_ref"],
+        args["delta_f"],
+        args["u_min"],
+        args["u_max"],
+    ]
     if "w" in args:
         parts.append(args["w"])
     return np.concatenate(parts)

@@ -10,6 +10,13 @@ the previewing MPC overshoots the yaw limit).  The measured disturbance δ_f is 
 the env's scenario object; the wind is unmeasured (spec A9).  Rear-steer bounds: ±δ_r,max
 intersected with the tire-saturation bound of Eq. 25 with the sign fix A3, recomputed every step.
 
+Offset-free by default (issue 12; MATLAB's MPC toolbox adds a disturbance model and a Kalman
+estimator by default, spec §7): a steady-state Kalman filter (:class:`TruckEstimatorDesign`,
+:mod:`vehgym.control.estimators`) estimates the state and four integrating disturbances from the
+observation, the MPC starts from x̂ and predicts with ŵ held, and tracks the LTR row's steady-state
+target; a reference governor (``y_ref_speed``) keeps the lane change robust to parameter mismatch.
+``PAPER_DESIGN`` (``mpc-paper``) is the printed design: the measured state, the wind unmodelled.
+
 Table 2 of the paper is lost (A7); the defaults below were chosen with
 ``benchmarks/sweep_truck_mpc.py`` (closed loop on the paper scenario and randomized scenarios).
 
@@ -38,8 +45,6 @@ __all__ = [
     "make_ars_mpc",
     "make_mpc",
     "make_mpc_paper",
-    "make_mpc_robust",
-    "ROBUST_DESIGN",
     "W_NAMES",
     "PAPER_DESIGN",
 ]
@@ -112,6 +117,17 @@ class TruckMPCDesign:
     v_design: float | None = None  # model speed, m/s; None: the scenario's speed at each reset
     preview: bool = True  # False: Y_ref and δ_f held at their current values (MATLAB's
     # explicit-MPC convention; what the explicit law is built on)
+    # LTR row of the prediction model: "state" = the state part of Eq. 14 (A13, spec §3.2);
+    # "roll" = only its roll part 2(b_φ φ̇ + k_φ φ)/(m g t_w), without the unsprung term
+    # h_u m_u ΣF_y whose state-only form reads −0.12 at the 10° crab where the plant's LTR is 0.
+    ltr_row: Literal["state", "roll"] = "state"
+    # Reference governor: the previewed Y_ref is approached from the current Y at most at this
+    # lateral speed (m/s); None: the raw step (spec A15).  With the raw 3-10 m step previewed
+    # 1.5 s ahead the MPC pre-turns hard, and under parameter mismatch (true h up, k_φ down,
+    # μ < nominal) the true LTR ran 30 % above the model's and rolled the truck over on 6 of
+    # 60 seeds; 3 m/s (the feedback's course limit χ_max v_x ≈ 0.25 · 15) removed every failure
+    # (README "Off the paper case"); 4 m/s still failed 3 of those 6.
+    y_ref_speed: float | None = 3.0
     # Offset-free design (state and disturbance estimate, the MPC toolbox default, spec §7);
     # None: the measured state and no disturbance model (the paper's printed design, A9).
     estimator: TruckEstimatorDesign | None = TruckEstimatorDesign()
@@ -119,7 +135,7 @@ class TruckMPCDesign:
 
 #: The design as the paper prints it (spec §3–§4 with the Table 2 guesses of the sweep): the
 #: measured state, the wind unmodelled (A9), tuned on the nominal plant.  ``mpc-paper``.
-PAPER_DESIGN = TruckMPCDesign(estimator=None)
+PAPER_DESIGN = TruckMPCDesign(estimator=None, y_ref_speed=None)
 
 
 class TruckMPC(Controller):
@@ -147,6 +163,8 @@ class TruckMPC(Controller):
         if d.braking:
             B[:, 1:] *= 1e3  # inputs in kN for conditioning
         C = np.vstack([lin.C, np.eye(6)[2]])  # [Y, LTR, yaw rate]
+        if d.ltr_row == "roll":
+            C[1, [0, 2]] = 0.0
         Bdist = lin.B_d
         if d.estimator is not None:
             nw = 5 if d.estimator.ltr_disturbance else 4
@@ -160,11 +178,11 @@ class TruckMPC(Controller):
         if d.estimator is not None and d.estimator.ltr_disturbance:
             Dd[1, 5] = 1.0  # output disturbance on LTR
         model = LinearModel(A=Ad, B=Bd, C=C, Bd=Bdd, Dd=Dd)
-        self.kf: SteadyStateKalman | None = None
+        self.kf = None
         if d.estimator is not None:
             e = d.estimator
             self._ltr_target = (
-                _ltr_target_gain(lin.A, B[:, 0], Bdist, lin.C[1])
+                _ltr_target_gain(lin.A, B[:, 0], Bdist, C[1])
                 if e.ltr_target
                 else np.zeros(Bdist.shape[1])
             )
@@ -293,7 +311,11 @@ class TruckMPC(Controller):
         override replaces the configured bounds, so the brake-force bounds are passed too.
         """
         d, env, i = self.design, self.env, self._i
-        x = self._x_est if self.kf is not None and self._x_est is not None else self.state_from_obs(obs)
+        x = (
+            self._x_est
+            if self.kf is not None and self._x_est is not None
+            else self.state_from_obs(obs)
+        )
         if d.preview:
             t_r = env.time + d.Ts * np.arange(1, d.Hp + 1)
             t_d = env.time + d.Ts * np.arange(d.Hp)
@@ -307,10 +329,14 @@ class TruckMPC(Controller):
         lo, hi = min(lo, hi), max(lo, hi)
         u_min = np.array([lo, 0.0, 0.0][: self._nu])
         u_max = np.array([hi, d.rho_max_kN, d.rho_max_kN][: self._nu])
+        y_ref = env.scenario.y_ref(t_r)
+        if d.y_ref_speed is not None:
+            reach = d.y_ref_speed * d.Ts * np.arange(1, d.Hp + 1)
+            y_ref = x[1] + np.clip(y_ref - x[1], -reach, reach)
         out = {
             "x": x,
             "u_prev": self._u_prev.copy(),
-            "y_ref": env.scenario.y_ref(t_r),
+            "y_ref": y_ref,
             "delta_f": env.scenario.delta_f(t_d),
             "u_min": u_min,
             "u_max": u_max,
@@ -411,16 +437,6 @@ def make_ars_mpc() -> TruckMPC:
 
 def make_mpc() -> TruckMPC:
     return TruckMPC(TruckMPCDesign(), name="mpc")
-
-
-#: ``mpc`` with a 5x LTR weight: 0 failures under ``param_randomization=0.2`` where ``mpc``
-#: rolls over (README "Off the paper case"), at the price of a slow, lightly damped settling on
-#: the paper case (|Y - 10| 0.39 m over the last 3 s).
-ROBUST_DESIGN = TruckMPCDesign(q_ltr=50.0)
-
-
-def make_mpc_robust() -> TruckMPC:
-    return TruckMPC(ROBUST_DESIGN, name="mpc-robust")
 
 
 def make_mpc_paper() -> TruckMPC:

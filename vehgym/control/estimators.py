@@ -54,7 +54,9 @@ def _cov(name: str, value: ArrayLike, n: int, positive_definite: bool) -> np.nda
         raise ValueError(f"{name} must be finite and symmetric")
     lam = np.linalg.eigvalsh(a).min() if n else 1.0
     if lam < 0 or (positive_definite and lam <= 0):
-        raise ValueError(f"{name} must be positive {'definite' if positive_definite else 'semidefinite'}")
+        raise ValueError(
+            f"{name} must be positive {'definite' if positive_definite else 'semidefinite'}"
+        )
     return a
 
 

@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 
 from vehgym.baselines.explicit_mpc import ExplicitLaw, active_set_of, solve_exact
-from vehgym.baselines.truck_empc import EMPC_DESIGN, TruckEMPC, pack_theta
+from vehgym.baselines.truck_empc import (
+    EMPC_DESIGN,
+    EMPC_PAPER_DESIGN,
+    TruckEMPC,
+    make_empc_paper,
+    pack_theta,
+)
 from vehgym.baselines.truck_mpc import TruckMPC
 from vehgym.evaluation import rollout
 
@@ -111,16 +117,21 @@ def test_a_changed_design_has_no_stored_law():
 
 
 def test_speed_scheduled_law_follows_the_scenario_speed():
-    """Seed 1017 (v0 = 16.9 m/s) rolls the 15 m/s design over; the 16.5 m/s law keeps it upright."""
+    """Seed 1017 (v0 = 16.9 m/s) rolls the printed 15 m/s design over; the 16.5 m/s law keeps it
+    upright (the offset-free design survives it at either speed)."""
     env = gym.make("TruckRollover-v0", scenario="random")
     ctrl = TruckEMPC()
     ep = rollout(env, ctrl, seed=1017, policy_name="empc")
     assert ctrl.design.v_design == 16.5
     assert ep.metrics["failure"] == 0 and ctrl.stats()["coverage"] > 0.9
+    # the printed design (no estimator, raw step): the 15 m/s model rolls over, its 16.5 m/s law not
     fixed = rollout(
-        gym.make("TruckRollover-v0", scenario="random"), TruckMPC(EMPC_DESIGN), seed=1017
+        gym.make("TruckRollover-v0", scenario="random"), TruckMPC(EMPC_PAPER_DESIGN), seed=1017
     )
     assert fixed.metrics["rollover"] == 1.0
+    paper_law = make_empc_paper()
+    ep = rollout(gym.make("TruckRollover-v0", scenario="random"), paper_law, seed=1017)
+    assert paper_law.design.v_design == 16.5 and ep.metrics["failure"] == 0
 
 
 def test_walk_point_location_agrees_with_the_scan_and_is_bounded(paper):

@@ -100,7 +100,7 @@ def test_sensor_noise_statistics_and_consistency():
     o1, _ = e1.reset(seed=3)
     idx = e0.unwrapped.obs_index
     diffs = []
-    for _ in range(600):
+    for _ in range(350):  # the uncontrolled truck ends the benign episode at ~8 s
         diffs.append(o1.astype(float) - o0.astype(float))
         a = np.zeros(3, np.float32)
         o0, *_ = e0.step(a)

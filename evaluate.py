@@ -74,6 +74,13 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
         default=0.0,
         help="TruckRollover-v0: ... and with this scale of the documented sensor noise (e.g. 1)",
     )
+    p.add_argument(
+        "--filter",
+        default=None,
+        help="comma-separated policy names to evaluate also behind the invariant-set safety "
+        "filter, as NAME+filter (vehgym.safety; LateralTracking-v0 only; default there: every "
+        "shipped agent)",
+    )
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
@@ -102,6 +109,33 @@ def _policies_for(env_id: str, wanted: list[str] | None) -> dict[str, object]:
             f"evaluate.py: error: unknown policies {unknown} for {env_id}; available: {sorted(table)}"
         )
     return {w: table[w] for w in wanted}
+
+
+def _add_filtered(policies: dict[str, object], env_id: str, args: argparse.Namespace) -> None:
+    """Add ``NAME+filter`` (the safety filter of vehgym.safety around policy NAME)."""
+    from vehgym import baselines
+    from vehgym.agents import shipped_agents
+    from vehgym.safety import FilteredPolicy
+
+    if args.filter:
+        names = args.filter.split(",")
+    else:
+        names = [n for n in policies if n.startswith("sb3-")]
+    table: dict[str, object] = {
+        n: (lambda n=n: baselines.make(n, env_id)) for n in baselines.available(env_id)
+    }
+    table.update(shipped_agents(env_id))
+    unknown = [n for n in names if n not in table]
+    if unknown:
+        raise SystemExit(
+            f"evaluate.py: error: unknown --filter policies {unknown} for {env_id}; "
+            f"available: {sorted(table)}"
+        )
+    for n in names:
+        make = table[n]
+        policies[f"{n}+filter"] = lambda make=make, n=n: FilteredPolicy(
+            make() if callable(make) else make, name=f"{n}+filter"
+        )
 
 
 def _fmt(v) -> str:
@@ -201,6 +235,8 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
 
     wanted = args.policies.split(",") if args.policies else None
     policies = _policies_for(env_id, wanted)
+    if env_id == "LateralTracking-v0":
+        _add_filtered(policies, env_id, args)
     paper = evaluate(env_id, policies, seeds=[0], scenario="paper", progress=not args.quiet)
     rand = (
         evaluate(
@@ -231,6 +267,15 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
         label = "random " + ",".join(f"{k}={v:g}" for k, v in kw.items() if v)
         for ep in off:
             ep.scenario = label
+    if env_id == "LateralTracking-v0" and args.seeds:
+        # roads inside the MPC guarantee's curvature-rate bound (vehgym.baselines.lateral_guarantee)
+        rand += evaluate(
+            env_id,
+            policies,
+            seeds=range(args.seed_offset, args.seed_offset + args.seeds),
+            scenario="random-clothoid",
+            progress=not args.quiet,
+        )
     rows = summarize(paper) + summarize(rand) + summarize(off)
     cols = [
         c
@@ -279,6 +324,12 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
             stats = paper_figures(out)
             (out / "empc.json").write_text(json.dumps(stats, indent=2))
             print("explicit MPC: " + ", ".join(f"{k} {v:g}" for k, v in stats.items()))
+        if env_id == "LateralTracking-v0":
+            from vehgym.plots.lateral_sets import paper_figures as lateral_set_figures
+
+            stats = lateral_set_figures(out)
+            (out / "sets.json").write_text(json.dumps(stats, indent=2))
+            print("invariant sets: " + ", ".join(f"{k} {v:g}" for k, v in stats.items()))
         if env_id == "WheelSlip-v0":
             from vehgym.plots.wheel_slip import figure_equilibria, figure_friction_curves
 

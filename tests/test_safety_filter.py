@@ -99,3 +99,78 @@ def test_random_policy_with_filter_never_leaves_the_set(sets):
 def test_random_policy_without_filter_leaves_the_set(sets):
     exits, _ = _episodes(sets, filtered=False, n_ep=10)
     assert exits >= 5
+
+
+# ------------------------------------------------------------------------------------------
+# on the env (nonlinear plant): policy wrapper (SB3 signature) and Gymnasium wrapper
+# ------------------------------------------------------------------------------------------
+
+
+class _RandomPolicy:
+    """Uniform random actions behind SB3's predict signature."""
+
+    def __init__(self, seed):
+        self.rng = np.random.default_rng(seed)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return self.rng.uniform(-1, 1, size=(1,)).astype(np.float32), state
+
+
+def _short_road(seed, duration=5.0):
+    from vehgym.envs.lateral_roads import random_clothoid_scenario
+    from vehgym.models.lateral_params import PAPER_SPEED
+
+    return random_clothoid_scenario(
+        np.random.default_rng(seed), PAPER_SPEED, 0.0025, duration=duration
+    )
+
+
+def test_filtered_random_policy_on_the_nonlinear_plant_stays_in_the_set():
+    import gymnasium as gym
+
+    from vehgym.safety import FilteredPolicy
+
+    exits = viol = 0
+    pol = FilteredPolicy(_RandomPolicy(1), name="random+filter")
+    for seed in range(6000, 6008):
+        env = gym.make("LateralTracking-v0", scenario=_short_road(seed))
+        obs, _ = env.reset(seed=seed)
+        pol.reset(env)
+        done = False
+        while not done:
+            a, _ = pol.predict(obs)
+            obs, _, term, trunc, info = env.step(a)
+            done = term or trunc
+            viol += int(info["constraint_violated"]) + int(info["delta_rate_violated"])
+            x = pol.adapter.state_from_obs(obs)
+            exits += int(not pol.adapter.inside(x, tol=1e-7))
+    st = pol.stats()
+    assert exits == 0 and viol == 0
+    assert st["filter_infeasible"] == 0
+    assert st["filter_intervention_rate"] > 0.05
+
+
+def test_gymnasium_wrapper_and_sb3_policy():
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    from vehgym.safety import FilteredPolicy, SafetyFilterWrapper
+
+    env = SafetyFilterWrapper(gym.make("LateralTracking-v0", scenario=_short_road(7, 3.0)))
+    obs, _ = env.reset(seed=7)
+    seen = 0
+    done = False
+    while not done:
+        obs, _, term, trunc, info = env.step(env.action_space.sample())
+        done = term or trunc
+        seen += info["safety_filter"]["intervened"]
+        assert not info["constraint_violated"]
+    assert seen > 0
+    # an (untrained) SB3 model behind the filter: same predict signature in and out
+    base = gym.make("LateralTracking-v0", scenario=_short_road(8, 2.0))
+    model = PPO("MlpPolicy", base, n_steps=64, batch_size=64, seed=0, device="cpu")
+    pol = FilteredPolicy(model, name="ppo+filter")
+    obs, _ = base.reset(seed=8)
+    pol.reset(base)
+    a, state = pol.predict(obs, deterministic=True)
+    assert a.shape == (1,) and a.dtype == np.float32 and state is None

@@ -96,6 +96,38 @@ def test_random_policy_with_filter_never_leaves_the_set(sets):
     print(f"intervention rate {st['filter_intervention_rate']:.3f}")
 
 
+def test_predictive_filter_random_policy_linear_model_always_feasible(sets):
+    """The predictive filter (MPC horizon + terminal set) on the linear model: 50 episodes of
+    admissible curvature, every QP feasible with the terminal set (never relaxed), X held."""
+    from vehgym.safety import PredictiveSafetyFilter
+
+    s, N = sets, sets.design.N
+    f = PredictiveSafetyFilter(
+        s.A,
+        s.B,
+        s.E,
+        s.C_out,
+        s.stage_y_max,
+        s.stage_u_max,
+        s.terminal.A,
+        s.terminal.b,
+        s.xbar[:, None],
+        K=s.K,
+    )
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        gam = _admissible_sequence(rng, s, 80 + N + 1)
+        x = s.xbar * gam[0]
+        for k in range(80):
+            r = f.filter_preview(x, rng.uniform(-1, 1) * s.u_max, gam[k : k + N + 1])
+            assert r.feasible
+            x = s.A @ x + s.B[:, 0] * r.u[0] + s.E[:, 0] * gam[k]
+            assert np.all(np.abs(x) <= s.y_max[:5] + 1e-12)
+    st = f.stats()
+    assert st["filter_terminal_relaxed"] == 0 and st["filter_infeasible"] == 0
+    assert 0.05 < st["filter_intervention_rate"] < 1.0
+
+
 def test_random_policy_without_filter_leaves_the_set(sets):
     exits, _ = _episodes(sets, filtered=False, n_ep=10)
     assert exits >= 5
@@ -125,15 +157,24 @@ def _short_road(seed, duration=5.0):
     )
 
 
-def test_filtered_random_policy_on_the_nonlinear_plant_stays_in_the_set():
+@pytest.mark.parametrize("mode", ["predictive", "one-step"])
+@pytest.mark.parametrize("road", ["random-clothoid", "paper"])
+def test_filtered_random_policy_on_the_nonlinear_plant_stays_in_the_set(mode, road):
+    """Every QP feasible, no §2.6 violation; the one-step filter's state stays in its set.  On
+    the paper S-curve (curvature jumps, outside the rate assumption) only the predictive filter,
+    which previews the jumps, is required to hold."""
     import gymnasium as gym
 
     from vehgym.safety import FilteredPolicy
 
+    if road == "paper" and mode == "one-step":
+        pytest.skip("a curvature jump leaves the one-step filter infeasible (documented)")
     exits = viol = 0
-    pol = FilteredPolicy(_RandomPolicy(1), name="random+filter")
-    for seed in range(6000, 6008):
-        env = gym.make("LateralTracking-v0", scenario=_short_road(seed))
+    pol = FilteredPolicy(_RandomPolicy(1), name="random+filter", mode=mode)
+    seeds = range(6000, 6008) if road != "paper" else [0]
+    for seed in seeds:
+        sc = _short_road(seed) if road != "paper" else "paper"
+        env = gym.make("LateralTracking-v0", scenario=sc)
         obs, _ = env.reset(seed=seed)
         pol.reset(env)
         done = False
@@ -142,11 +183,15 @@ def test_filtered_random_policy_on_the_nonlinear_plant_stays_in_the_set():
             obs, _, term, trunc, info = env.step(a)
             done = term or trunc
             viol += int(info["constraint_violated"]) + int(info["delta_rate_violated"])
-            x = pol.adapter.state_from_obs(obs)
-            exits += int(not pol.adapter.inside(x, tol=1e-7))
+            if mode == "one-step":
+                x = pol.adapter.state_from_obs(obs)
+                exits += int(not pol.adapter.inside(x, tol=1e-7))
+            assert not term
     st = pol.stats()
     assert exits == 0 and viol == 0
     assert st["filter_infeasible"] == 0
+    if mode == "predictive" and road != "paper":
+        assert st["filter_terminal_relaxed"] == 0  # inside the rate assumption: never relaxed
     assert st["filter_intervention_rate"] > 0.05
 
 

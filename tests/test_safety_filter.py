@@ -160,9 +160,10 @@ def _short_road(seed, duration=5.0):
 @pytest.mark.parametrize("mode", ["predictive", "one-step"])
 @pytest.mark.parametrize("road", ["random-clothoid", "paper"])
 def test_filtered_random_policy_on_the_nonlinear_plant_stays_in_the_set(mode, road):
-    """Every QP feasible, no §2.6 violation; the one-step filter's state stays in its set.  On
-    the paper S-curve (curvature jumps, outside the rate assumption) only the predictive filter,
-    which previews the jumps, is required to hold."""
+    """No §2.6 violation; on rate-bounded roads every QP feasible and the one-step filter's state
+    stays in its set.  On the paper S-curve (curvature jumps, outside the rate assumption) only
+    the predictive filter, which previews the jumps and hands over to the MPC backup while the
+    terminal set is unreachable, is required to hold."""
     import gymnasium as gym
 
     from vehgym.safety import FilteredPolicy
@@ -189,9 +190,13 @@ def test_filtered_random_policy_on_the_nonlinear_plant_stays_in_the_set(mode, ro
             assert not term
     st = pol.stats()
     assert exits == 0 and viol == 0
-    assert st["filter_infeasible"] == 0
-    if mode == "predictive" and road != "paper":
-        assert st["filter_terminal_relaxed"] == 0  # inside the rate assumption: never relaxed
+    if road != "paper":
+        # inside the rate assumption: every QP feasible with the terminal set
+        assert st["filter_infeasible"] == 0
+        assert st.get("filter_terminal_relaxed", 0.0) == 0
+    else:
+        # jumps: the MPC backup takes over for the few steps the terminal set is unreachable
+        assert 0 < st["filter_terminal_relaxed"] < 0.05 * st["filter_steps"]
     assert st["filter_intervention_rate"] > 0.05
 
 

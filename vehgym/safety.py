@@ -217,6 +217,11 @@ class PredictiveSafetyFilter(SafetyFilter):
         u_max: (N,) per-step input half-widths.
         F, g: terminal set rows; M: (n, p) terminal-centre map.
         K: fallback gain ``u = sat(K (x - M d_0))`` if the QP is infeasible.
+        backup: optional ``backup(x, d_preview) -> u`` (e.g. the soft-constrained MPC) that
+            acts whenever the QP with the terminal set is infeasible (outside the guarantee's
+            assumptions: a curvature jump entering the preview).  Without a backup the terminal
+            rows are dropped for that step (N-step safety only), then the gain K is used.
+            ``stats()["filter_terminal_relaxed"]`` counts these steps.
     """
 
     def __init__(
@@ -233,9 +238,11 @@ class PredictiveSafetyFilter(SafetyFilter):
         K: ArrayLike | None = None,
         rho: float = 1e-6,
         tol: float = 1e-9,
+        backup: Any = None,
     ) -> None:
         import daqp
 
+        self.backup = backup
         self._daqp = daqp
         A = np.asarray(A, float)
         B = np.asarray(B, float).reshape(A.shape[0], 1)
@@ -308,7 +315,7 @@ class PredictiveSafetyFilter(SafetyFilter):
             self._H, f, self._G, bu, bl, self._sense.copy(), primal_tol=1e-12
         )
         feasible = flag > 0
-        if not feasible:
+        if not feasible and self.backup is None:
             # Outside the guarantee's assumptions (e.g. a curvature jump entering the preview
             # makes the terminal set unreachable for a few steps): keep the N-step constraints,
             # drop the terminal rows (what the soft MPC does), and count it.
@@ -328,6 +335,10 @@ class PredictiveSafetyFilter(SafetyFilter):
         feasible = flag > 0
         if feasible:
             u0 = float(np.clip(z[0], self.u_min[0], self.u_max[0]))
+        elif self.backup is not None:
+            # the backup (e.g. the soft MPC) takes over while the terminal set is unreachable
+            u0 = float(np.clip(self.backup(x, d), self.u_min[0], self.u_max[0]))
+            self.n_relaxed += 1
         elif self.K is not None:
             u0 = float(np.clip((self.K @ (x - self.M @ d[0]))[0], self.u_min[0], self.u_max[0]))
         else:
@@ -379,6 +390,7 @@ class LateralFilterAdapter:
         if mode not in ("predictive", "one-step"):
             raise ValueError(f"mode must be 'predictive' or 'one-step', got {mode!r}")
         self.mode = mode
+        self._core: Any = None
         S = s.filter_set
         margin = (
             np.abs(S.A * s.eps[None, :]).sum(axis=1) if np.any(s.eps > 0) else np.zeros(S.n_facets)
@@ -400,10 +412,19 @@ class LateralFilterAdapter:
                 s.terminal.b,
                 s.xbar[:, None],
                 K=s.K,
+                backup=self._mpc_backup,
             )
         self._one_step = S
         self.rate_max = float(u.delta_rate_max)
         self._idx = [OBS_INDEX[k] for k in ("e_y", "v_y", "e_psi", "yaw_rate", "delta")]
+
+    def _mpc_backup(self, x: np.ndarray, d: np.ndarray) -> float:
+        """The guaranteed MPC (soft constraints, never infeasible) as the filter's backup."""
+        from .baselines.lateral_mpc import LateralMPCCore
+
+        if self._core is None:
+            self._core = LateralMPCCore(self.sets)
+        return self._core.solve(x, np.asarray(d, float).reshape(-1), 0.0)
 
     def state_from_obs(self, obs: ArrayLike) -> np.ndarray:
         """The five model states from an observation (never the env's true state)."""

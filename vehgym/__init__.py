@@ -7,7 +7,7 @@ from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
 
-ENV_IDS = ("TruckRollover-v0", "WheelSlip-v0", "LateralTracking-v0")
+ENV_IDS = ("TruckRollover-v0", "WheelSlip-v0", "LateralTracking-v0", "Platoon-v0")
 
 
 def _register() -> None:
@@ -33,6 +33,12 @@ def _register() -> None:
             # 30 s at dt = 0.025 s (spec §5 [GUESS]); the env also truncates at its scenario's
             # end itself, so this is only a safety net (pass max_episode_steps when changing dt)
             max_episode_steps=1200,
+        )
+    if "Platoon-v0" not in registry:
+        register(
+            id="Platoon-v0",
+            entry_point="vehgym.envs.platoon:PlatoonEnv",
+            # no max_episode_steps: the env truncates at its scenario's end (dt varies by scenario)
         )
 
 

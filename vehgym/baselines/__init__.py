@@ -106,3 +106,8 @@ def _load_builtin() -> None:
     register_controller("LateralTracking-v0", "mpc", _lat_mpc)
     register_controller("LateralTracking-v0", "mpc-nominal", _lat_mpc_nominal)
     register_controller("LateralTracking-v0", "empc", _lat_empc)
+
+    # Platoon-v0 (issue 10): string-stability controllers
+    from .platoon_string import register as _register_platoon_string
+
+    _register_platoon_string()

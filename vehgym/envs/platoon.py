@@ -1,0 +1,753 @@
+"""Platoon-v0: centralized control of a vehicle platoon — string stability and formation.
+
+## Description
+
+N vehicles on a straight multi-lane road.  Two scenario families share this env id:
+
+* **string** scenarios (textbook Example 19.2 and §19.3, specs/platoon-string.md): vehicle 0
+  is the platoon **leader**, its motion prescribed by the scenario (the textbook's virtual
+  leader made a physical vehicle); followers 1..N−1 drive in one lane and the agent commands
+  each follower's acceleration.  The task: hold the spacing policy (constant gap L, or time
+  gap L + h v) with small spacing errors that do not grow along the string, and never collide,
+  including when the leader brakes hard to a stop.
+* **formation** scenarios (the flocking formation paper's §6, specs/platoon-formation.md):
+  vehicles A–E start in different lanes at 18/25/24/22/27 m/s and must form a single-lane
+  platoon in the middle lane at 23 m/s with 10 m centre-to-centre spacing; the agent commands
+  acceleration and front steer of every vehicle, and should keep each yaw rate inside the
+  stability boundary |γ| <= 0.34 g/v_x (paper Eq. 21).
+
+The plant (:mod:`vehgym.models.platoon`) is nonlinear: planar single-track bodies with
+saturating Dugoff tires and friction-limited axle forces (Table 1 parameters, rear-tire sign
+fix), aerodynamic drag and rolling resistance, a first-order powertrain lag τ between commanded
+and actual acceleration with actuator limits, integrated by compiled RK4 (5 ms sub-steps, proved
+against Radau).  On a straight run the low-level drag compensation makes it *exactly* the
+textbook's linear lag model τ ȧ + a = u (tests/test_platoon_model.py), so the textbook's
+string-stability results apply to it.
+
+## Scenarios
+
+``scenario=`` one of :data:`~vehgym.envs.platoon_scenarios.SCENARIO_NAMES` or a
+:class:`~vehgym.envs.platoon_scenarios.PlatoonScenario` (documented in
+:mod:`vehgym.envs.platoon_scenarios`): ``"string"`` (default; N = 6: leader + the textbook's 5
+followers, 1 m/s² leader pulse for 2 s, constant 1 m gaps, 10 s, τ = 0.1 s, dt = 10 ms),
+``"string-timegap"`` (h = 1 s), ``"brake"`` / ``"brake-timegap"`` (N = 10, the leader brakes at
+−6 m/s² from 25 m/s to a stop), ``"formation"`` (N = 5, 30 s, dt = 50 ms, the initial layout
+documented in the scenarios module), ``"formation-random"`` (its randomized family) and
+``"random"`` (the string training family: τ, μ, spacing policy, gaps, leader profiles with
+hard braking; N is the env's).  The scenario kind (string or formation) is fixed at
+construction: ``reset(options={"scenario": ...})`` accepts another scenario of the same kind
+and N.
+
+## Action space
+
+``Box(-1, 1, (n_act,), float32)``.  String kind: one entry per follower (n_act = N − 1), the
+commanded acceleration.  Formation kind: two entries per vehicle (n_act = 2N),
+``[accel_0, steer_0, accel_1, steer_1, ...]``.  Map (physical limits from
+:class:`~vehgym.models.platoon_params.PlatoonVehicleParams`, documented there):
+
+| entry | physical input | map |
+|---|---|---|
+| accel | commanded acceleration u, m/s² | a · u_max for a >= 0 (u_max = 4), a · |u_min| for a < 0 (u_min = −8) |
+| steer | front steer δ, rad | a · δ_max (δ_max = 0.35 rad) |
+
+Zero action is zero commanded acceleration (the resistance is compensated: the vehicle
+coasts at constant speed) and straight wheels.  The tires limit what the commands achieve
+(μ g at most).  Out-of-range actions are clipped and counted in ``info["action_clipped"]``;
+NaN/inf raise ``ValueError``; use :meth:`PlatoonEnv.action_from_physical` for the inverse map.
+
+## Observation space
+
+Flat ``Box(float32)``; names in ``env.unwrapped.obs_names`` / ``obs_index`` (module-level
+:data:`OBS_NAMES` / :data:`OBS_INDEX` are those of the default ``"string"`` env, N = 6).
+Values outside the finite bounds are clipped and counted (``info["obs_clipped"]``).
+A 4-entry global block, then one 16-entry block per controlled vehicle ``i`` (string: the
+followers 1..N−1, formation: every vehicle 0..N−1), named ``<field>_<i>``:
+
+| name | unit | bounds | meaning |
+|---|---|---|---|
+| tau | s | [0, 1] | powertrain lag of the vehicles (nominal) |
+| time_gap | s | [0, 3] | h of the spacing policy (0: constant spacing) |
+| standstill_gap | m | [0, 20] | L of the spacing policy (formation: centre spacing − length) |
+| time_fraction | - | [0, 1] | t / scenario duration |
+| gap_error_i | m | [-500, 500] | (X_pred − X_i) − desired centre distance (> 0: too far back) |
+| pred_dx_i | m | [-1000, 1000] | X_pred − X_i, centre to centre |
+| pred_dv_i | m/s | [-60, 60] | v_pred − v_i |
+| pred_a_i | m/s² | [-20, 20] | predecessor's longitudinal acceleration |
+| lead_dx_i | m | [-3000, 3000] | X_leader − X_i |
+| lead_dv_i | m/s | [-60, 60] | v_leader − v_i |
+| lead_a_i | m/s² | [-20, 20] | leader's acceleration |
+| v_i | m/s | [0, 60] | own longitudinal speed v_x |
+| a_i | m/s² | [-20, 20] | own longitudinal acceleration v̇_x |
+| u_prev_i | m/s² | [-10, 10] | own previous acceleration command |
+| y_i | m | [-20, 20] | Y_i − Y of the target lane centre |
+| psi_i | rad | [-π, π] | heading (wrapped) |
+| v_y_i | m/s | [-30, 30] | lateral body velocity |
+| yaw_rate_i | rad/s | [-5, 5] | γ |
+| pred_dy_i | m | [-40, 40] | Y_pred − Y_i |
+| delta_prev_i | rad | [-0.5, 0.5] | own previous steer command |
+
+The **communication topology** (textbook §19.2, Fig. 19.8a): each follower gets its
+predecessor's and the leader's position, speed and acceleration, plus its own motion.  The
+predecessor is the vehicle directly ahead in X (string: vehicle i − 1; formation: it emerges,
+and the front vehicle's predecessor is the virtual leader).  The leader is vehicle 0 (string) or
+the virtual navigational target moving at 23 m/s along the target lane, 10 m ahead of A at
+t = 0 (formation).  In formation every vehicle's block holds its own pose relative to the
+virtual leader, so the centralized controller has every neighbour's relative position
+(X_j − X_i = lead_dx_i − lead_dx_j) as the distance-based flocking topology needs.  In string
+scenarios the lateral entries are exactly 0 (no steering, no lateral disturbance).
+
+## Reward
+
+``reward = −dt · mean_i min(ℓ_i, cost_cap)`` over the controlled vehicles, with the stage cost
+(physical units, :class:`PlatoonCost`; the ``mpc`` reference controller minimizes its
+longitudinal part):
+
+ℓ_i = q_gap e_i² + q_speed (v_i − v_L)² + q_lat y_i² + q_heading ψ_i² + r_u u_i² + r_jerk j_i²
++ r_steer_rate δ̇_i²
+
+e_i the spacing error (not for the front vehicle of a formation, which has no real
+predecessor), v_L the leader's speed (formation: 23 m/s), j_i = Δa_p/dt the powertrain jerk,
+δ̇_i = Δδ/dt.  Scales: 0.5 m of spacing error, 1 m/s of speed error, 0.5 m of lane offset, 0.1
+rad of heading, 4 m/s² of command, 10 m/s³ of jerk and 0.2 rad/s of steer rate each cost 1 per
+second.  On **collision** or **road departure** the episode terminates with
+``−collision_penalty`` (100) minus the cost cap for every remaining step, so failing is never
+cheaper than continuing.
+
+## Episode end
+
+* ``terminated``: **collision** — two footprints (4.6 m × 1.8 m oriented rectangles, any pair)
+  overlap; **road departure** — a footprint corner beyond a road edge (3 lanes of 3.75 m:
+  |Y| > 5.625 m).  ``info["collision"]`` / ``info["road_departure"]`` tell which.
+* ``truncated``: the scenario's end (t = duration), by the env itself (no TimeLimit needed).
+
+## Info (plain floats)
+
+``t``; per rank k = 1..N−1 in the current X order (string: vehicle k) ``spacing_error_k``
+(m, as gap_error), ``gap_k`` (bumper-to-bumper gap, m), ``spacing_k`` (centre to centre, m);
+per vehicle i = 0..N−1: ``speed_i``, ``accel_i`` (v̇_x), ``u_i`` (applied command),
+``delta_i``, ``lateral_error_i``, ``yaw_rate_i``, ``yaw_rate_limit_i`` (0.34 g / v_x, paper
+Eq. 21); aggregates: ``min_gap`` / ``min_spacing`` (now), ``min_gap_episode`` (running
+minimum), ``spacing_error_max`` (max |e_k|), ``speed_error_max``, ``lateral_error_max``,
+``yaw_rate_ratio_max`` (max |γ|/γ_max), ``yaw_rate_violations`` (vehicles outside),
+``accel_window_min`` / ``accel_window_max`` (the paper's Eq. 25 window ±g sqrt(μ² − 0.16)),
+``accel_window_violations``, ``inverse_ttc_max`` (max closing speed / gap, 1/s),
+``collision``, ``road_departure``, ``stage_cost``, ``action_clipped``,
+``action_clipped_total``, ``obs_clipped``.
+
+## What a controller may read (DESIGN: never the true state beyond the observation)
+
+* ``env.unwrapped.model.nominal`` — :class:`~vehgym.models.platoon_params.PlatoonVehicleParams`
+  the controller designs with (τ equals the scenario's; μ the nominal 0.8, not the road's);
+* ``env.unwrapped.scenario`` — the :class:`~vehgym.envs.platoon_scenarios.PlatoonScenario`
+  (kind, spacing policy, ``desired_distance``, lanes, v_ref, leader profile);
+* ``env.unwrapped.preview(steps)`` — the leader's x/v/a on the grid t_k..t_{k+steps};
+* ``env.unwrapped.dt``, ``n_vehicles``, ``n_controlled``, ``controlled`` (vehicle indices),
+  ``obs_index``, ``action_from_physical``, ``u_limits`` (u_min, u_max), ``delta_max``.
+
+## Arguments
+
+``gym.make("Platoon-v0", scenario="string", n_vehicles=None, tau=None, dt=None, params=None,
+nominal_params=None, cost=None, max_substep=0.005, render_mode=None)``
+
+* ``n_vehicles``: N in [2, 32] including the leader (default: the scenario's; formation: 5).
+* ``tau``: powertrain lag in [0.05, 1] s overriding the scenario's (textbook: 0.1 or 0.5).
+* ``dt``: control period in [0.001, 0.1] s (default: the scenario's, 10 ms string, 50 ms
+  formation and random).
+* ``params`` / ``nominal_params``: vehicle parameters or dicts of overrides (true plant /
+  what controllers see).  ``cost``: :class:`PlatoonCost` or a dict of overrides.
+
+## Version history
+
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..models import platoon as pm
+from ..models.platoon_params import PlatoonVehicleParams
+from ._rendering import RenderMixin
+from ._validation import check_action, coerce_dataclass, reject_unknown_kwargs, require
+from .platoon_scenarios import SCENARIO_NAMES, SCENARIOS, PlatoonScenario, make_scenario
+
+__all__ = ["PlatoonEnv", "PlatoonCost", "OBS_NAMES", "OBS_INDEX", "VEHICLE_FIELDS", "obs_layout"]
+
+ENV_ID = "Platoon-v0"
+_GLOBAL = (
+    ("tau", 0.0, 1.0),
+    ("time_gap", 0.0, 3.0),
+    ("standstill_gap", 0.0, 20.0),
+    ("time_fraction", 0.0, 1.0),
+)
+_VEHICLE = (
+    ("gap_error", -500.0, 500.0),
+    ("pred_dx", -1000.0, 1000.0),
+    ("pred_dv", -60.0, 60.0),
+    ("pred_a", -20.0, 20.0),
+    ("lead_dx", -3000.0, 3000.0),
+    ("lead_dv", -60.0, 60.0),
+    ("lead_a", -20.0, 20.0),
+    ("v", 0.0, 60.0),
+    ("a", -20.0, 20.0),
+    ("u_prev", -10.0, 10.0),
+    ("y", -20.0, 20.0),
+    ("psi", -math.pi, math.pi),
+    ("v_y", -30.0, 30.0),
+    ("yaw_rate", -5.0, 5.0),
+    ("pred_dy", -40.0, 40.0),
+    ("delta_prev", -0.5, 0.5),
+)
+VEHICLE_FIELDS = tuple(r[0] for r in _VEHICLE)
+_NV = len(_VEHICLE)
+_AX = pm.AUX_NAMES.index("a_x")
+
+
+def obs_layout(vehicles: list[int] | tuple[int, ...]) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+    """Observation names and bounds for the controlled vehicle indices ``vehicles``."""
+    rows = list(_GLOBAL) + [(f"{n}_{i}", lo, hi) for i in vehicles for n, lo, hi in _VEHICLE]
+    names = tuple(r[0] for r in rows)
+    return (
+        names,
+        np.array([r[1] for r in rows], np.float32),
+        np.array([r[2] for r in rows], np.float32),
+    )
+
+
+OBS_NAMES, _, _ = obs_layout(list(range(1, 6)))
+OBS_INDEX = {name: i for i, name in enumerate(OBS_NAMES)}
+
+
+@dataclass(frozen=True)
+class PlatoonCost:
+    """Stage-cost weights (per second; see the module doc) and the safety penalties."""
+
+    q_gap: float = 4.0  # 1/(0.5 m)^2
+    q_speed: float = 1.0  # 1/(1 m/s)^2
+    q_lat: float = 4.0  # 1/(0.5 m)^2
+    q_heading: float = 100.0  # 1/(0.1 rad)^2
+    r_u: float = 1.0 / 16.0  # 1/(4 m/s^2)^2
+    r_jerk: float = 0.01  # 1/(10 m/s^3)^2
+    r_steer_rate: float = 25.0  # 1/(0.2 rad/s)^2
+    cost_cap: float = 100.0  # per vehicle and second
+    collision_penalty: float = 100.0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"PlatoonCost.{f.name} must be a finite number >= 0, got {v!r}")
+
+
+class PlatoonEnv(RenderMixin, gym.Env):
+    """Centralized platoon control: string stability and formation (see module doc)."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+    ENV_ID = ENV_ID
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        scenario: str | PlatoonScenario = "string",
+        n_vehicles: int | None = None,
+        tau: float | None = None,
+        dt: float | None = None,
+        params: PlatoonVehicleParams | dict | None = None,
+        nominal_params: PlatoonVehicleParams | dict | None = None,
+        cost: PlatoonCost | dict | None = None,
+        max_substep: float = 5e-3,
+        **unknown: Any,
+    ) -> None:
+        reject_unknown_kwargs(ENV_ID, unknown, _VALID_KWARGS)
+        require(
+            ENV_ID,
+            render_mode is None or render_mode in self.metadata["render_modes"],
+            f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}",
+        )
+        if isinstance(scenario, str):
+            require(
+                ENV_ID,
+                scenario in SCENARIO_NAMES,
+                f"unknown scenario {scenario!r}; valid: {sorted(SCENARIO_NAMES)} or a PlatoonScenario",
+            )
+        else:
+            require(
+                ENV_ID,
+                isinstance(scenario, PlatoonScenario),
+                f"scenario must be a name or a PlatoonScenario, got {type(scenario).__name__}",
+            )
+        if n_vehicles is not None:
+            require(
+                ENV_ID,
+                isinstance(n_vehicles, (int, np.integer))
+                and not isinstance(n_vehicles, bool)
+                and 2 <= n_vehicles <= 32,
+                f"n_vehicles must be an int in [2, 32], got {n_vehicles!r}",
+            )
+            n_vehicles = int(n_vehicles)
+        if tau is not None:
+            require(
+                ENV_ID,
+                isinstance(tau, (int, float)) and math.isfinite(tau) and 0.05 <= tau <= 1.0,
+                f"tau must be in [0.05, 1] s, got {tau!r}",
+            )
+        if dt is not None:
+            require(
+                ENV_ID,
+                isinstance(dt, (int, float)) and math.isfinite(dt) and 0.001 <= dt <= 0.1,
+                f"dt must be in [0.001, 0.1] s, got {dt!r}",
+            )
+        require(
+            ENV_ID,
+            isinstance(max_substep, (int, float)) and 0 < max_substep <= 0.01,
+            f"max_substep must be in (0, 0.01] s, got {max_substep!r}",
+        )
+        template = self._template(scenario, n_vehicles)
+        if template.kind == "formation":
+            require(
+                ENV_ID,
+                n_vehicles is None or n_vehicles == template.n_vehicles,
+                f"the formation scenarios have {template.n_vehicles} vehicles (A-E); got n_vehicles={n_vehicles}",
+            )
+        base_true = coerce_dataclass(
+            ENV_ID, params, PlatoonVehicleParams, PlatoonVehicleParams(), "params"
+        )
+        base_nominal = coerce_dataclass(
+            ENV_ID, nominal_params, PlatoonVehicleParams, base_true, "nominal_params"
+        )
+        self.cost = coerce_dataclass(ENV_ID, cost, PlatoonCost, PlatoonCost(), "cost")
+
+        self.render_mode = render_mode
+        self.scenario_spec = scenario
+        self.kind = template.kind
+        self.n_vehicles = template.n_vehicles
+        self.tau_override = None if tau is None else float(tau)
+        self.dt = float(dt) if dt is not None else float(template.dt)
+        self._base_true = base_true
+        self._base_nominal = base_nominal
+        self.model = pm.PlatoonModel(nominal=base_nominal, true=base_true, max_substep=max_substep)
+        self._nsub = max(1, int(math.ceil(self.dt / max_substep - 1e-9)))
+        self._h = self.dt / self._nsub
+
+        first = 1 if template.prescribed_leader else 0
+        self.controlled = tuple(range(first, self.n_vehicles))
+        self.n_controlled = len(self.controlled)
+        self._ctrl = np.array(self.controlled, dtype=np.intp)
+        self._steer = template.controls_steering
+        n_act = self.n_controlled * (2 if self._steer else 1)
+        names, low, high = obs_layout(self.controlled)
+        self.obs_names = names
+        self.obs_index = {n: i for i, n in enumerate(names)}
+        self._obs_low, self._obs_high = low, high
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (n_act,), dtype=np.float32)
+        self._n_act = n_act
+
+        self.scenario: PlatoonScenario | None = None
+        self._renderer = None
+        self._k = 0
+        self._x = np.zeros((self.n_vehicles, pm.N_STATES))
+        self._u = np.zeros((self.n_vehicles, pm.N_INPUTS))
+        self._aux = np.zeros((self.n_vehicles, pm.N_AUX))
+        self._dx = np.zeros((self.n_vehicles, pm.N_STATES))
+        self._keys_built = False
+
+    # ------------------------------------------------------------------ construction helpers
+    @staticmethod
+    def _template(scenario: str | PlatoonScenario, n_vehicles: int | None) -> PlatoonScenario:
+        """The scenario that fixes the spaces (random families: their first-draw shape)."""
+        if isinstance(scenario, PlatoonScenario):
+            if n_vehicles is not None and n_vehicles != scenario.n_vehicles:
+                raise ValueError(
+                    f"{ENV_ID}: n_vehicles={n_vehicles} disagrees with the scenario's {scenario.n_vehicles}"
+                )
+            return scenario
+        if scenario == "random":
+            return PlatoonScenario.sample(np.random.default_rng(0), n_vehicles or 6)
+        if scenario == "formation-random":
+            return PlatoonScenario.sample_formation(np.random.default_rng(0))
+        sc = SCENARIOS[scenario]
+        assert sc is not None
+        if n_vehicles is not None and sc.kind == "string":
+            sc = dataclasses.replace(sc, n_vehicles=n_vehicles)
+        return sc
+
+    # ------------------------------------------------------------------ public helpers
+    @property
+    def max_steps(self) -> int:
+        """Steps in the scenario's horizon."""
+        return int(round(self.scenario.duration / self.dt)) if self.scenario else 0
+
+    @property
+    def state(self) -> np.ndarray:
+        """Copy of the true states (N, 7) (see :data:`vehgym.models.platoon.STATE_NAMES`)."""
+        return self._x.copy()
+
+    @property
+    def time(self) -> float:
+        return self._k * self.dt
+
+    @property
+    def u_limits(self) -> tuple[float, float]:
+        """(u_min, u_max) of the acceleration command, m/s² (nominal = the action map)."""
+        return self._base_true.u_min, self._base_true.u_max
+
+    @property
+    def delta_max(self) -> float:
+        """Steer limit of the action map, rad."""
+        return self._base_true.delta_max
+
+    def action_from_physical(self, accel: np.ndarray, steer: np.ndarray | None = None) -> np.ndarray:
+        """Normalized action for physical commands per controlled vehicle (inverse of the map)."""
+        umin, umax = self.u_limits
+        acc = np.asarray(accel, dtype=float).reshape(self.n_controlled)
+        a = np.where(acc >= 0, acc / umax, acc / -umin)
+        if not self._steer:
+            return np.clip(a, -1, 1).astype(np.float32)
+        st = np.zeros(self.n_controlled) if steer is None else np.asarray(steer, float).reshape(-1)
+        out = np.empty(2 * self.n_controlled)
+        out[0::2] = a
+        out[1::2] = st / self.delta_max
+        return np.clip(out, -1, 1).astype(np.float32)
+
+    def preview(self, steps: int) -> dict[str, np.ndarray]:
+        """Leader signals at t_k, t_{k+1}, ..., t_{k+steps} (the grid the plant uses).
+
+        Keys: ``t`` (s), ``x`` (m), ``v`` (m/s), ``a`` (m/s²).
+        """
+        if self.scenario is None:
+            raise RuntimeError(f"{ENV_ID}: call reset() before preview()")
+        t = (self._k + np.arange(int(steps) + 1)) * self.dt
+        x, v, a = self.scenario.leader_state(t)
+        return {"t": t, "x": x, "v": v, "a": a}
+
+    # ------------------------------------------------------------------ internals
+    def _leader_now(self) -> tuple[float, float, float]:
+        k = self._k
+        return float(self._lx[k]), float(self._lv[k]), float(self._la[k])
+
+    def _set_prescribed_leader(self) -> None:
+        k = self._k
+        row = self._x[0]
+        row[0] = self._lx[k]
+        row[1] = self.scenario.target_lane_y
+        row[2] = 0.0
+        row[3] = self._lv[k]
+        row[4] = 0.0
+        row[5] = 0.0
+        row[6] = self._la[k]
+        self._u[0, 0] = self._la[k]
+        self._u[0, 1] = 0.0
+
+    def _update_aux(self) -> None:
+        pm._deriv_batch(self._x, self._u, self._P, self._dx, self._aux)
+        self._acc = self._aux[:, _AX].copy()
+        if self.scenario.prescribed_leader:
+            self._acc[0] = self._la[self._k]
+
+    def _relations(self) -> None:
+        """Order along X, predecessor signals, gaps and spacing errors of every vehicle."""
+        x = self._x
+        X, Y, v = x[:, 0], x[:, 1], x[:, 3]
+        order = np.argsort(-X, kind="stable")
+        rank = np.empty_like(order)
+        rank[order] = np.arange(order.size)
+        lx, lv, la = self._leader_now()
+        pidx = np.where(rank > 0, order[np.maximum(rank - 1, 0)], -1)
+        has_pred = pidx >= 0
+        pj = np.maximum(pidx, 0)
+        self._px = np.where(has_pred, X[pj], lx)
+        self._py = np.where(has_pred, Y[pj], self.scenario.target_lane_y)
+        self._pv = np.where(has_pred, v[pj], lv)
+        self._pa = np.where(has_pred, self._acc[pj], la)
+        self._gap_err = (self._px - X) - self._desired(v)
+        self._order, self._rank, self._has_pred = order, rank, has_pred
+        self._lead = (lx, lv, la)
+
+    def _desired(self, v: np.ndarray) -> np.ndarray:
+        return np.asarray(self.scenario.desired_distance(v, self._length), float)
+
+    def _obs(self) -> np.ndarray:
+        x, c = self._x, self._ctrl
+        lx, lv, la = self._lead
+        blk = np.empty((self.n_controlled, _NV))
+        blk[:, 0] = self._gap_err[c]
+        blk[:, 1] = self._px[c] - x[c, 0]
+        blk[:, 2] = self._pv[c] - x[c, 3]
+        blk[:, 3] = self._pa[c]
+        blk[:, 4] = lx - x[c, 0]
+        blk[:, 5] = lv - x[c, 3]
+        blk[:, 6] = la
+        blk[:, 7] = x[c, 3]
+        blk[:, 8] = self._acc[c]
+        blk[:, 9] = self._u_cmd_prev[c]
+        blk[:, 10] = x[c, 1] - self.scenario.target_lane_y
+        blk[:, 11] = (x[c, 2] + math.pi) % (2 * math.pi) - math.pi
+        blk[:, 12] = x[c, 4]
+        blk[:, 13] = x[c, 5]
+        blk[:, 14] = self._py[c] - x[c, 1]
+        blk[:, 15] = self._delta_prev[c]
+        sc = self.scenario
+        g = (
+            self.model.nominal.tau,
+            sc.time_gap if sc.spacing == "timegap" else 0.0,
+            self._standstill_gap,
+            min(self.time / sc.duration, 1.0),
+        )
+        obs = np.concatenate([np.asarray(g), blk.ravel()]).astype(np.float32)
+        clipped = np.clip(obs, self._obs_low, self._obs_high)
+        self._obs_clipped = int(np.count_nonzero(clipped != obs))
+        return clipped
+
+    def _safety(self) -> tuple[bool, bool]:
+        flags, pairs = pm.footprint_overlaps(self._x, self._length, self._width)
+        x = self._x
+        half = 0.5 * (
+            self._length * np.abs(np.sin(x[:, 2])) + self._width * np.abs(np.cos(x[:, 2]))
+        )
+        off_road = np.abs(x[:, 1] - self.scenario.target_lane_y) + half > self._road_half
+        return pairs > 0, bool(np.any(off_road))
+
+    def _stage_costs(self, jerk: np.ndarray, steer_rate: np.ndarray) -> np.ndarray:
+        c, w, x = self._ctrl, self.cost, self._x
+        e = np.where(self._has_pred[c], self._gap_err[c], 0.0)
+        ev = x[c, 3] - self._lead[1]
+        y = x[c, 1] - self.scenario.target_lane_y
+        psi = (x[c, 2] + math.pi) % (2 * math.pi) - math.pi
+        u = self._u[c, 0]
+        ell = (
+            w.q_gap * e * e
+            + w.q_speed * ev * ev
+            + w.q_lat * y * y
+            + w.q_heading * psi * psi
+            + w.r_u * u * u
+            + w.r_jerk * jerk * jerk
+            + w.r_steer_rate * steer_rate * steer_rate
+        )
+        return np.minimum(ell, w.cost_cap)
+
+    def _build_keys(self) -> None:
+        n = self.n_vehicles
+        self._k_rank = [(f"spacing_error_{k}", f"gap_{k}", f"spacing_{k}") for k in range(1, n)]
+        self._k_veh = [
+            (
+                f"speed_{i}",
+                f"accel_{i}",
+                f"u_{i}",
+                f"delta_{i}",
+                f"lateral_error_{i}",
+                f"yaw_rate_{i}",
+                f"yaw_rate_limit_{i}",
+            )
+            for i in range(n)
+        ]
+        self._keys_built = True
+
+    def _info(self, action_clipped: int, collision: bool, departure: bool) -> dict[str, float]:
+        if not self._keys_built:
+            self._build_keys()
+        x = self._x
+        order = self._order
+        X, v = x[:, 0], x[:, 3]
+        ranked = order[1:]
+        spacing = self._px[ranked] - X[ranked]
+        gaps = spacing - self._length
+        errs = self._gap_err[ranked]
+        ylim = self._true.yaw_rate_limit(v)
+        yr = x[:, 5]
+        lat = x[:, 1] - self.scenario.target_lane_y
+        info: dict[str, float] = {"t": self.time}
+        for (ke, kg, ks), e, g, s in zip(
+            self._k_rank, errs.tolist(), gaps.tolist(), spacing.tolist(), strict=True
+        ):
+            info[ke] = e
+            info[kg] = g
+            info[ks] = s
+        acc = self._acc
+        for keys, vals in zip(
+            self._k_veh,
+            zip(
+                v.tolist(),
+                acc.tolist(),
+                self._u[:, 0].tolist(),
+                self._u[:, 1].tolist(),
+                lat.tolist(),
+                yr.tolist(),
+                ylim.tolist(),
+                strict=True,
+            ),
+            strict=True,
+        ):
+            for k, val in zip(keys, vals, strict=True):
+                info[k] = val
+        min_gap = float(gaps.min()) if gaps.size else math.inf
+        self._min_gap_episode = min(self._min_gap_episode, min_gap)
+        closing = self._pv[ranked] - v[ranked]
+        inv_ttc = np.where(gaps > 0, -closing / np.maximum(gaps, 1e-6), 0.0)
+        ratio = np.abs(yr) / ylim
+        awmin, awmax = self._accel_window
+        c = self._ctrl
+        info.update(
+            min_gap=min_gap,
+            min_spacing=float(spacing.min()) if spacing.size else math.inf,
+            min_gap_episode=float(self._min_gap_episode),
+            spacing_error_max=float(np.max(np.abs(errs))) if errs.size else 0.0,
+            speed_error_max=float(np.max(np.abs(v[c] - self._lead[1]))),
+            lateral_error_max=float(np.max(np.abs(lat[c]))),
+            yaw_rate_ratio_max=float(ratio.max()),
+            yaw_rate_violations=float(np.count_nonzero(ratio > 1.0)),
+            accel_window_min=awmin,
+            accel_window_max=awmax,
+            accel_window_violations=float(np.count_nonzero((acc < awmin) | (acc > awmax))),
+            inverse_ttc_max=float(max(inv_ttc.max(), 0.0)) if inv_ttc.size else 0.0,
+            collision=float(collision),
+            road_departure=float(departure),
+            stage_cost=float(self._last_cost),
+            action_clipped=float(action_clipped),
+            action_clipped_total=float(self._clipped_total),
+            obs_clipped=float(self._obs_clipped),
+        )
+        return info
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if options:
+            reject_unknown_kwargs(
+                f"{ENV_ID} reset options",
+                {k: v for k, v in options.items() if k != "scenario"},
+                ["scenario"],
+            )
+        spec = options.get("scenario", self.scenario_spec) if options else self.scenario_spec
+        if isinstance(spec, str) and spec not in SCENARIO_NAMES:
+            raise ValueError(
+                f"{ENV_ID}: unknown scenario {spec!r}; valid: {sorted(SCENARIO_NAMES)} or a PlatoonScenario"
+            )
+        sc = make_scenario(spec, self.np_random, self.n_vehicles)
+        if sc.kind != self.kind or sc.n_vehicles != self.n_vehicles:
+            raise ValueError(
+                f"{ENV_ID}: scenario {sc.name!r} ({sc.kind}, N = {sc.n_vehicles}) does not fit this "
+                f"env's spaces ({self.kind}, N = {self.n_vehicles})"
+            )
+        self.scenario = sc
+        tau = self.tau_override if self.tau_override is not None else sc.tau
+        self._true = self._base_true.replace(tau=tau, mu=sc.mu)
+        self.model.set_true(self._true)
+        self.model.nominal = self._base_nominal.replace(tau=tau)
+        self._P = np.ascontiguousarray(self._true.to_array()[None, :])
+        self._length, self._width = self._true.length, self._true.width
+        self._road_half = sc.road_half_width
+        self._accel_window = self._true.accel_window
+        self._standstill_gap = (
+            sc.centre_spacing - self._length if sc.centre_spacing > 0 else sc.standstill_gap
+        )
+        n_grid = self.max_steps + 2
+        self._lx, self._lv, self._la = sc.leader_state(np.arange(n_grid) * self.dt)
+        self._k = 0
+        lay = sc.initial_layout(self.n_vehicles, self._length)
+        self._x = np.zeros((self.n_vehicles, pm.N_STATES))
+        self._x[:, 0], self._x[:, 1], self._x[:, 3] = lay[:, 0], lay[:, 1], lay[:, 2]
+        self._u = np.zeros((self.n_vehicles, pm.N_INPUTS))
+        if sc.prescribed_leader:
+            self._set_prescribed_leader()
+        self._u_cmd_prev = np.zeros(self.n_vehicles)
+        self._delta_prev = np.zeros(self.n_vehicles)
+        self._clipped_total = 0
+        self._last_cost = 0.0
+        self._min_gap_episode = math.inf
+        self._update_aux()
+        self._relations()
+        obs = self._obs()
+        info = self._info(0, False, False)
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action):
+        if self.scenario is None:
+            raise RuntimeError(f"{ENV_ID}: call reset() before step()")
+        a, n_clipped = check_action(ENV_ID, action, (self._n_act,))
+        self._clipped_total += n_clipped
+        umin, umax = self.u_limits
+        c = self._ctrl
+        acc = a[0::2] if self._steer else a
+        self._u[c, 0] = np.where(acc >= 0, acc * umax, acc * -umin)
+        if self._steer:
+            self._u[c, 1] = a[1::2] * self.delta_max
+        ap_old = self._x[c, 6].copy()
+        d_old = self._delta_prev[c].copy()
+        pm._rk4_batch(self._x, self._u, self._P, self._h, self._nsub)
+        self._k += 1
+        if self.scenario.prescribed_leader:
+            self._set_prescribed_leader()
+        if not np.all(np.isfinite(self._x)):
+            raise FloatingPointError(
+                f"{ENV_ID}: plant state became non-finite at t = {self.time:.3f} s"
+            )
+        self._u_cmd_prev = self._u[:, 0].copy()
+        self._delta_prev = self._u[:, 1].copy()
+        self._update_aux()
+        self._relations()
+        obs = self._obs()
+        jerk = (self._x[c, 6] - ap_old) / self.dt
+        steer_rate = (self._u[c, 1] - d_old) / self.dt
+        ell = self._stage_costs(jerk, steer_rate)
+        cost = float(ell.mean())
+        self._last_cost = cost
+        reward = -self.dt * cost
+        collision, departure = self._safety()
+        terminated = bool(collision or departure)
+        if terminated:
+            remaining = max(self.max_steps - self._k, 0)
+            reward -= self.cost.collision_penalty + self.cost.cost_cap * self.dt * remaining
+        truncated = (not terminated) and self._k >= self.max_steps
+        info = self._info(n_clipped, collision, departure)
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward), terminated, bool(truncated), info
+
+    # ------------------------------------------------------------------ rendering
+    def _make_renderer(self):
+        from .platoon_render import PlatoonRenderer
+
+        return PlatoonRenderer(render_fps=self.metadata["render_fps"])
+
+    def _draw(self, renderer) -> np.ndarray:
+        sc = self.scenario
+        return renderer.render_frame(
+            self._x.copy(),
+            length=self._length,
+            width=self._width,
+            lane_centres=sc.lane_centres,
+            lane_width=sc.lane_width,
+            controlled=self.controlled,
+            t=self.time,
+            title=f"Platoon-v0 [{sc.name}]",
+            min_gap=float(self._info_min_gap()),
+        )
+
+    def _info_min_gap(self) -> float:
+        ranked = self._order[1:]
+        if ranked.size == 0:
+            return math.nan
+        return float(np.min(self._px[ranked] - self._x[ranked, 0]) - self._length)
+
+
+_VALID_KWARGS = (
+    "render_mode",
+    "scenario",
+    "n_vehicles",
+    "tau",
+    "dt",
+    "params",
+    "nominal_params",
+    "cost",
+    "max_substep",
+)

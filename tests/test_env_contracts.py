@@ -15,6 +15,7 @@ RANDOM_KW = {
     "TruckRollover-v0": {"scenario": "random"},
     "WheelSlip-v0": {"scenario": "random"},
     "LateralTracking-v0": {"scenario": "random"},
+    "Platoon-v0": {"scenario": "random"},
 }
 
 
@@ -142,4 +143,5 @@ def test_model_object_exposes_nominal_and_true(env_id):
     env.reset(seed=0)
     model = env.unwrapped.model
     assert model.nominal is not None and model.true is not None
-    assert len(model.state_names) == len(env.unwrapped.state)
+    # batched plants (Platoon-v0: one row per vehicle) name the states of the last axis
+    assert len(model.state_names) == np.shape(env.unwrapped.state)[-1]

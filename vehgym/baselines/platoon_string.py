@@ -50,7 +50,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .base import Controller
-from .linear_mpc import LinearMPC, LinearModel, MPCConfig, discretize
+from .linear_mpc import LinearModel, LinearMPC, MPCConfig, discretize
 
 __all__ = [
     "SHLADOVER_GAINS",
@@ -80,7 +80,20 @@ def shladover_gains(tau: float) -> tuple[float, float, float, float, float]:
 class _StringController(Controller):
     """Gathers each follower's observation fields as vectors (index arrays built at reset)."""
 
-    _FIELDS = ("gap_error", "pred_dx", "pred_dv", "pred_a", "lead_dx", "lead_dv", "lead_a", "v", "a")
+    env_ids = (ENV_ID,)
+    needs_reset_env = True  # gains, policy and model come from the episode's scenario
+
+    _FIELDS = (
+        "gap_error",
+        "pred_dx",
+        "pred_dv",
+        "pred_a",
+        "lead_dx",
+        "lead_dv",
+        "lead_a",
+        "v",
+        "a",
+    )
 
     def reset(self, env: Any) -> None:
         super().reset(env)
@@ -121,7 +134,9 @@ class ShladoverController(_StringController):
             elif self.gains_spec in SHLADOVER_GAINS:
                 self.gains = SHLADOVER_GAINS[self.gains_spec]
             else:
-                raise ValueError(f"gains must be 'auto', 'base', 'alt' or a 5-tuple, got {self.gains_spec!r}")
+                raise ValueError(
+                    f"gains must be 'auto', 'base', 'alt' or a 5-tuple, got {self.gains_spec!r}"
+                )
         else:
             if len(self.gains_spec) != 5:
                 raise ValueError("gains must be (CX, CVE, CV, CA, CAF)")

@@ -210,7 +210,9 @@ _NV = len(_VEHICLE)
 _AX = pm.AUX_NAMES.index("a_x")
 
 
-def obs_layout(vehicles: list[int] | tuple[int, ...]) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+def obs_layout(
+    vehicles: list[int] | tuple[int, ...],
+) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
     """Observation names and bounds for the controlled vehicle indices ``vehicles``."""
     rows = list(_GLOBAL) + [(f"{n}_{i}", lo, hi) for i in vehicles for n, lo, hi in _VEHICLE]
     names = tuple(r[0] for r in rows)
@@ -351,6 +353,8 @@ class PlatoonEnv(RenderMixin, gym.Env):
         self._n_act = n_act
 
         self.scenario: PlatoonScenario | None = None
+        self._sc: PlatoonScenario = template  # the active scenario once reset (internal alias)
+        self._min_gap_episode = math.inf
         self._renderer = None
         self._k = 0
         self._x = np.zeros((self.n_vehicles, pm.N_STATES))
@@ -404,7 +408,9 @@ class PlatoonEnv(RenderMixin, gym.Env):
         """Steer limit of the action map, rad."""
         return self._base_true.delta_max
 
-    def action_from_physical(self, accel: np.ndarray, steer: np.ndarray | None = None) -> np.ndarray:
+    def action_from_physical(
+        self, accel: np.ndarray, steer: np.ndarray | None = None
+    ) -> np.ndarray:
         """Normalized action for physical commands per controlled vehicle (inverse of the map)."""
         umin, umax = self.u_limits
         acc = np.asarray(accel, dtype=float).reshape(self.n_controlled)
@@ -437,7 +443,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         k = self._k
         row = self._x[0]
         row[0] = self._lx[k]
-        row[1] = self.scenario.target_lane_y
+        row[1] = self._sc.target_lane_y
         row[2] = 0.0
         row[3] = self._lv[k]
         row[4] = 0.0
@@ -449,7 +455,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
     def _update_aux(self) -> None:
         pm._deriv_batch(self._x, self._u, self._P, self._dx, self._aux)
         self._acc = self._aux[:, _AX].copy()
-        if self.scenario.prescribed_leader:
+        if self._sc.prescribed_leader:
             self._acc[0] = self._la[self._k]
 
     def _relations(self) -> None:
@@ -464,7 +470,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         has_pred = pidx >= 0
         pj = np.maximum(pidx, 0)
         self._px = np.where(has_pred, X[pj], lx)
-        self._py = np.where(has_pred, Y[pj], self.scenario.target_lane_y)
+        self._py = np.where(has_pred, Y[pj], self._sc.target_lane_y)
         self._pv = np.where(has_pred, v[pj], lv)
         self._pa = np.where(has_pred, self._acc[pj], la)
         self._gap_err = (self._px - X) - self._desired(v)
@@ -472,7 +478,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         self._lead = (lx, lv, la)
 
     def _desired(self, v: np.ndarray) -> np.ndarray:
-        return np.asarray(self.scenario.desired_distance(v, self._length), float)
+        return np.asarray(self._sc.desired_distance(v, self._length), float)
 
     def _obs(self) -> np.ndarray:
         x, c = self._x, self._ctrl
@@ -488,13 +494,13 @@ class PlatoonEnv(RenderMixin, gym.Env):
         blk[:, 7] = x[c, 3]
         blk[:, 8] = self._acc[c]
         blk[:, 9] = self._u_cmd_prev[c]
-        blk[:, 10] = x[c, 1] - self.scenario.target_lane_y
+        blk[:, 10] = x[c, 1] - self._sc.target_lane_y
         blk[:, 11] = (x[c, 2] + math.pi) % (2 * math.pi) - math.pi
         blk[:, 12] = x[c, 4]
         blk[:, 13] = x[c, 5]
         blk[:, 14] = self._py[c] - x[c, 1]
         blk[:, 15] = self._delta_prev[c]
-        sc = self.scenario
+        sc = self._sc
         g = (
             self.model.nominal.tau,
             sc.time_gap if sc.spacing == "timegap" else 0.0,
@@ -512,14 +518,14 @@ class PlatoonEnv(RenderMixin, gym.Env):
         half = 0.5 * (
             self._length * np.abs(np.sin(x[:, 2])) + self._width * np.abs(np.cos(x[:, 2]))
         )
-        off_road = np.abs(x[:, 1] - self.scenario.target_lane_y) + half > self._road_half
+        off_road = np.abs(x[:, 1] - self._sc.target_lane_y) + half > self._road_half
         return pairs > 0, bool(np.any(off_road))
 
     def _stage_costs(self, jerk: np.ndarray, steer_rate: np.ndarray) -> np.ndarray:
         c, w, x = self._ctrl, self.cost, self._x
         e = np.where(self._has_pred[c], self._gap_err[c], 0.0)
         ev = x[c, 3] - self._lead[1]
-        y = x[c, 1] - self.scenario.target_lane_y
+        y = x[c, 1] - self._sc.target_lane_y
         psi = (x[c, 2] + math.pi) % (2 * math.pi) - math.pi
         u = self._u[c, 0]
         ell = (
@@ -562,7 +568,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         errs = self._gap_err[ranked]
         ylim = self._true.yaw_rate_limit(v)
         yr = x[:, 5]
-        lat = x[:, 1] - self.scenario.target_lane_y
+        lat = x[:, 1] - self._sc.target_lane_y
         info: dict[str, float] = {"t": self.time}
         for (ke, kg, ks), e, g, s in zip(
             self._k_rank, errs.tolist(), gaps.tolist(), spacing.tolist(), strict=True
@@ -637,6 +643,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
                 f"env's spaces ({self.kind}, N = {self.n_vehicles})"
             )
         self.scenario = sc
+        self._sc = sc
         tau = self.tau_override if self.tau_override is not None else sc.tau
         self._true = self._base_true.replace(tau=tau, mu=sc.mu)
         self.model.set_true(self._true)
@@ -685,7 +692,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         d_old = self._delta_prev[c].copy()
         pm._rk4_batch(self._x, self._u, self._P, self._h, self._nsub)
         self._k += 1
-        if self.scenario.prescribed_leader:
+        if self._sc.prescribed_leader:
             self._set_prescribed_leader()
         if not np.all(np.isfinite(self._x)):
             raise FloatingPointError(
@@ -720,7 +727,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         return PlatoonRenderer(render_fps=self.metadata["render_fps"])
 
     def _draw(self, renderer) -> np.ndarray:
-        sc = self.scenario
+        sc = self._sc
         return renderer.render_frame(
             self._x.copy(),
             length=self._length,

@@ -16,7 +16,7 @@ Named scenarios (``scenario=`` of the env, or ``make_scenario(name, rng)``):
 * ``"string-timegap"`` — the same with the constant time-gap policy gap = L + h v
   (spec §3.4, h = 1 s [GUESS], L = 1 m), initial gaps on that policy (31 m at 30 m/s).
 * ``"brake"`` / ``"brake-timegap"`` — hard braking to standstill: N = 10 (leader + 9), 25 m/s,
-  the leader brakes at −6 m/s² from t = 1 s to a stop (4.2 s), 10 s; constant 2 m spacing /
+  the leader brakes at −6 m/s² from t = 1 s to a stop (at 5.2 s), 20 s; constant 2 m spacing /
   time gap h = 1 s, L = 2 m.  Members of the random family's braking branch, fixed for tests.
 * ``"formation"`` — the formation paper's §6 (specs/platoon-formation.md): vehicles A–E at
   18/25/24/22/27 m/s; B and E in the target lane (lane two, Y = 0), A, C, D in the outer lanes
@@ -54,7 +54,48 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PlatoonScenario", "SCENARIOS", "SCENARIO_NAMES", "make_scenario", "FORMATION_LAYOUT"]
+from ._validation import Bound, bounds_table, check_bounds, check_choice, check_int
+
+__all__ = [
+    "PlatoonScenario",
+    "SCENARIOS",
+    "SCENARIO_NAMES",
+    "SCENARIO_BOUNDS",
+    "make_scenario",
+    "FORMATION_LAYOUT",
+]
+
+#: Documented physical range of every numeric :class:`PlatoonScenario` field.
+SCENARIO_BOUNDS: dict[str, Bound] = {
+    "duration": Bound(
+        0.0,
+        600.0,
+        "s",
+        "signals are precomputed at reset; 10 min covers any manoeuvre",
+        low_open=True,
+    ),
+    "dt": Bound(0.001, 0.1, "s", "control period; 0.1 s is the slowest a platoon controller runs"),
+    "tau": Bound(
+        0.05,
+        1.0,
+        "s",
+        "powertrain lag: electric 0.1 s to internal combustion 0.5 s (textbook) with margin",
+    ),
+    "mu": Bound(0.1, 1.2, "-", "ice (~0.1) to dry asphalt (~1.0)"),
+    "standstill_gap": Bound(
+        0.0, 50.0, "m", "bumper gap L of the spacing policy (textbook: 1 m platoons)"
+    ),
+    "time_gap": Bound(0.0, 3.0, "s", "h of the time-gap policy (ACC: 0.8-2 s)"),
+    "centre_spacing": Bound(
+        0.0, 100.0, "m", "formation target distance (paper: 10 m); 0 = use the policy"
+    ),
+    "v0": Bound(0.0, 40.0, "m/s", "initial speed; within v_max and the 60 m/s observation bound"),
+    "v_max": Bound(1.0, 50.0, "m/s", "leader speed cap"),
+    "v_ref": Bound(0.0, 40.0, "m/s", "formation target speed (paper: 23 m/s)"),
+    "leader_x0": Bound(-1e4, 1e4, "m", "leader start position"),
+    "target_lane_y": Bound(-20.0, 20.0, "m", "target lane centre, inside the lateral obs bound"),
+    "lane_width": Bound(2.5, 5.0, "m", "road lanes (3.5-3.75 m highways)"),
+}
 
 # Formation spec §6 placeholder layout (X0, Y0 in the paper's right-positive frame, v0).
 FORMATION_LAYOUT = (
@@ -104,33 +145,41 @@ class PlatoonScenario:
     lane_width: float = 3.75
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, float) and not math.isfinite(v):
-                raise ValueError(f"PlatoonScenario.{f.name} must be finite, got {v!r}")
-        if self.kind not in ("string", "formation"):
-            raise ValueError(f"kind must be 'string' or 'formation', got {self.kind!r}")
-        if self.spacing not in ("constant", "timegap"):
-            raise ValueError(f"spacing must be 'constant' or 'timegap', got {self.spacing!r}")
-        if not (isinstance(self.n_vehicles, int) and 2 <= self.n_vehicles <= 32):
-            raise ValueError(f"n_vehicles must be an int in [2, 32], got {self.n_vehicles!r}")
-        if not 0.05 <= self.tau <= 1.0:
-            raise ValueError(f"tau must be in [0.05, 1] s, got {self.tau}")
-        if not 0.1 <= self.mu <= 1.2:
-            raise ValueError(f"mu must be in [0.1, 1.2], got {self.mu}")
-        if self.duration <= 0 or not 0.001 <= self.dt <= 0.1:
-            raise ValueError("duration must be > 0 and dt in [0.001, 0.1] s")
-        if self.standstill_gap < 0 or self.time_gap < 0 or self.centre_spacing < 0:
-            raise ValueError("gaps and the time gap must be >= 0")
-        if not 0 <= self.v0 <= self.v_max:
-            raise ValueError(f"v0 must be in [0, v_max], got {self.v0}")
+        if not isinstance(self.name, str):
+            raise ValueError(f"PlatoonScenario: name must be a str, got {self.name!r}")
+        check_bounds("PlatoonScenario", self, SCENARIO_BOUNDS)
+        check_choice("PlatoonScenario", "kind", self.kind, ("string", "formation"))
+        check_choice("PlatoonScenario", "spacing", self.spacing, ("constant", "timegap"))
+        check_int("PlatoonScenario", "n_vehicles", self.n_vehicles, 2, 32)
+        check_int("PlatoonScenario", "n_lanes", self.n_lanes, 1, 7)
+        if self.v0 > self.v_max:
+            raise ValueError(
+                f"PlatoonScenario: v0 ({self.v0}) must not exceed v_max ({self.v_max})"
+            )
+        for name in ("leader_accel", "layout"):
+            rows = getattr(self, name)
+            if not isinstance(rows, tuple) or not all(isinstance(r, tuple) for r in rows):
+                raise ValueError(f"PlatoonScenario: {name} must be a tuple of tuples")
+            for r in rows:
+                if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in r):
+                    raise ValueError(
+                        f"PlatoonScenario: {name} entries must be finite numbers, got {r}"
+                    )
+        for name in ("gap_offsets", "speed_offsets"):
+            vals = getattr(self, name)
+            if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
+                raise ValueError(f"PlatoonScenario: {name} must be finite numbers")
+        if any(len(r) != 2 or abs(r[1]) > 15.0 for r in self.leader_accel):
+            raise ValueError("PlatoonScenario: leader_accel rows are (t, a) with |a| <= 15 m/s^2")
         times = [t for t, _ in self.leader_accel]
-        if any(b <= a for a, b in zip(times, times[1:], strict=False)):
-            raise ValueError("leader_accel breakpoints must have increasing times")
-        if self.kind == "formation" and len(self.layout) != self.n_vehicles:
-            raise ValueError("a formation scenario needs one (X0, Y0, v0) per vehicle")
-        if self.n_lanes < 1 or self.lane_width <= 0:
-            raise ValueError("n_lanes must be >= 1 and lane_width > 0")
+        if any(b <= a for a, b in zip(times, times[1:], strict=False)) or any(t < 0 for t in times):
+            raise ValueError("PlatoonScenario: leader_accel times must be >= 0 and increasing")
+        if self.kind == "formation" and (
+            len(self.layout) != self.n_vehicles or any(len(r) != 3 for r in self.layout)
+        ):
+            raise ValueError(
+                "PlatoonScenario: a formation scenario needs one (X0, Y0, v0) per vehicle"
+            )
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -337,11 +386,17 @@ SCENARIOS: dict[str, PlatoonScenario | None] = {
     "string": PlatoonScenario(),
     "string-timegap": PlatoonScenario(name="string-timegap", spacing="timegap", time_gap=1.0),
     "brake": PlatoonScenario(
-        name="brake", n_vehicles=10, v0=25.0, standstill_gap=2.0, leader_accel=_BRAKE
+        name="brake",
+        n_vehicles=10,
+        duration=20.0,
+        v0=25.0,
+        standstill_gap=2.0,
+        leader_accel=_BRAKE,
     ),
     "brake-timegap": PlatoonScenario(
         name="brake-timegap",
         n_vehicles=10,
+        duration=20.0,
         v0=25.0,
         spacing="timegap",
         time_gap=1.0,
@@ -377,3 +432,12 @@ def make_scenario(
     if n_vehicles is not None and n_vehicles != sc.n_vehicles and sc.kind == "string":
         sc = dataclasses.replace(sc, n_vehicles=n_vehicles)
     return sc
+
+
+__doc__ = (
+    (__doc__ or "")
+    + "\nField ranges of :class:`PlatoonScenario` (:data:`SCENARIO_BOUNDS`, checked at "
+    + "construction):\n\n"
+    + bounds_table(SCENARIO_BOUNDS)
+    + "\n"
+)

@@ -45,7 +45,7 @@ def test_rk4_matches_radau_on_a_lane_change_with_acceleration_and_braking():
     x = x0[None, :].copy()
     traj = [x[0].copy()]
     for u in inputs:
-        x = pm.rk4_batch(x, u[None, :], P, dt, 5e-3)
+        x = pm.rk4_batch(x, u[None, :], P, dt)  # the env default, 10 ms sub-steps
         traj.append(x[0].copy())
     traj = np.array(traj)
     aux = pm.deriv_batch(ref[:-1], inputs, P)[1]

@@ -19,7 +19,7 @@ N vehicles on a straight multi-lane road.  Two scenario families share this env 
 The plant (:mod:`vehgym.models.platoon`) is nonlinear: planar single-track bodies with
 saturating Dugoff tires and friction-limited axle forces (Table 1 parameters, rear-tire sign
 fix), aerodynamic drag and rolling resistance, a first-order powertrain lag τ between commanded
-and actual acceleration with actuator limits, integrated by compiled RK4 (5 ms sub-steps, proved
+and actual acceleration with actuator limits, integrated by compiled RK4 (10 ms sub-steps, proved
 against Radau).  On a straight run the low-level drag compensation makes it *exactly* the
 textbook's linear lag model τ ȧ + a = u (tests/test_platoon_model.py), so the textbook's
 string-stability results apply to it.
@@ -147,7 +147,7 @@ minimum), ``spacing_error_max`` (max |e_k|), ``speed_error_max``, ``lateral_erro
 ## Arguments
 
 ``gym.make("Platoon-v0", scenario="string", n_vehicles=None, tau=None, dt=None, params=None,
-nominal_params=None, cost=None, max_substep=0.005, render_mode=None)``
+nominal_params=None, cost=None, max_substep=0.01, render_mode=None)``
 
 * ``n_vehicles``: N in [2, 32] including the leader (default: the scenario's; formation: 5).
 * ``tau``: powertrain lag in [0.05, 1] s overriding the scenario's (textbook: 0.1 or 0.5).
@@ -174,8 +174,15 @@ from gymnasium import spaces
 
 from ..models import platoon as pm
 from ..models.platoon_params import PlatoonVehicleParams
+from ._platoon_kernel import AGG_NAMES, post_step, pre_step
 from ._rendering import RenderMixin
-from ._validation import check_action, coerce_dataclass, reject_unknown_kwargs, require
+from ._validation import (
+    check_action,
+    coerce_dataclass,
+    episode_steps,
+    reject_unknown_kwargs,
+    require,
+)
 from .platoon_scenarios import SCENARIO_NAMES, SCENARIOS, PlatoonScenario, make_scenario
 
 __all__ = ["PlatoonEnv", "PlatoonCost", "OBS_NAMES", "OBS_INDEX", "VEHICLE_FIELDS", "obs_layout"]
@@ -206,8 +213,6 @@ _VEHICLE = (
     ("delta_prev", -0.5, 0.5),
 )
 VEHICLE_FIELDS = tuple(r[0] for r in _VEHICLE)
-_NV = len(_VEHICLE)
-_AX = pm.AUX_NAMES.index("a_x")
 
 
 def obs_layout(
@@ -264,7 +269,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         params: PlatoonVehicleParams | dict | None = None,
         nominal_params: PlatoonVehicleParams | dict | None = None,
         cost: PlatoonCost | dict | None = None,
-        max_substep: float = 5e-3,
+        max_substep: float = 1e-2,
         **unknown: Any,
     ) -> None:
         reject_unknown_kwargs(ENV_ID, unknown, _VALID_KWARGS)
@@ -361,7 +366,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         self._u = np.zeros((self.n_vehicles, pm.N_INPUTS))
         self._aux = np.zeros((self.n_vehicles, pm.N_AUX))
         self._dx = np.zeros((self.n_vehicles, pm.N_STATES))
-        self._keys_built = False
+        self._last_info: dict[str, float] = {}
 
     # ------------------------------------------------------------------ construction helpers
     @staticmethod
@@ -387,7 +392,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
     @property
     def max_steps(self) -> int:
         """Steps in the scenario's horizon."""
-        return int(round(self.scenario.duration / self.dt)) if self.scenario else 0
+        return episode_steps(ENV_ID, self.scenario.duration, self.dt) if self.scenario else 0
 
     @property
     def state(self) -> np.ndarray:
@@ -452,98 +457,13 @@ class PlatoonEnv(RenderMixin, gym.Env):
         self._u[0, 0] = self._la[k]
         self._u[0, 1] = 0.0
 
-    def _update_aux(self) -> None:
-        pm._deriv_batch(self._x, self._u, self._P, self._dx, self._aux)
-        self._acc = self._aux[:, _AX].copy()
-        if self._sc.prescribed_leader:
-            self._acc[0] = self._la[self._k]
-
-    def _relations(self) -> None:
-        """Order along X, predecessor signals, gaps and spacing errors of every vehicle."""
-        x = self._x
-        X, Y, v = x[:, 0], x[:, 1], x[:, 3]
-        order = np.argsort(-X, kind="stable")
-        rank = np.empty_like(order)
-        rank[order] = np.arange(order.size)
-        lx, lv, la = self._leader_now()
-        pidx = np.where(rank > 0, order[np.maximum(rank - 1, 0)], -1)
-        has_pred = pidx >= 0
-        pj = np.maximum(pidx, 0)
-        self._px = np.where(has_pred, X[pj], lx)
-        self._py = np.where(has_pred, Y[pj], self._sc.target_lane_y)
-        self._pv = np.where(has_pred, v[pj], lv)
-        self._pa = np.where(has_pred, self._acc[pj], la)
-        self._gap_err = (self._px - X) - self._desired(v)
-        self._order, self._rank, self._has_pred = order, rank, has_pred
-        self._lead = (lx, lv, la)
-
-    def _desired(self, v: np.ndarray) -> np.ndarray:
-        return np.asarray(self._sc.desired_distance(v, self._length), float)
-
-    def _obs(self) -> np.ndarray:
-        x, c = self._x, self._ctrl
-        lx, lv, la = self._lead
-        blk = np.empty((self.n_controlled, _NV))
-        blk[:, 0] = self._gap_err[c]
-        blk[:, 1] = self._px[c] - x[c, 0]
-        blk[:, 2] = self._pv[c] - x[c, 3]
-        blk[:, 3] = self._pa[c]
-        blk[:, 4] = lx - x[c, 0]
-        blk[:, 5] = lv - x[c, 3]
-        blk[:, 6] = la
-        blk[:, 7] = x[c, 3]
-        blk[:, 8] = self._acc[c]
-        blk[:, 9] = self._u_cmd_prev[c]
-        blk[:, 10] = x[c, 1] - self._sc.target_lane_y
-        blk[:, 11] = (x[c, 2] + math.pi) % (2 * math.pi) - math.pi
-        blk[:, 12] = x[c, 4]
-        blk[:, 13] = x[c, 5]
-        blk[:, 14] = self._py[c] - x[c, 1]
-        blk[:, 15] = self._delta_prev[c]
-        sc = self._sc
-        g = (
-            self.model.nominal.tau,
-            sc.time_gap if sc.spacing == "timegap" else 0.0,
-            self._standstill_gap,
-            min(self.time / sc.duration, 1.0),
-        )
-        obs = np.concatenate([np.asarray(g), blk.ravel()]).astype(np.float32)
-        clipped = np.clip(obs, self._obs_low, self._obs_high)
-        self._obs_clipped = int(np.count_nonzero(clipped != obs))
-        return clipped
-
-    def _safety(self) -> tuple[bool, bool]:
-        flags, pairs = pm.footprint_overlaps(self._x, self._length, self._width)
-        x = self._x
-        half = 0.5 * (
-            self._length * np.abs(np.sin(x[:, 2])) + self._width * np.abs(np.cos(x[:, 2]))
-        )
-        off_road = np.abs(x[:, 1] - self._sc.target_lane_y) + half > self._road_half
-        return pairs > 0, bool(np.any(off_road))
-
-    def _stage_costs(self, jerk: np.ndarray, steer_rate: np.ndarray) -> np.ndarray:
-        c, w, x = self._ctrl, self.cost, self._x
-        e = np.where(self._has_pred[c], self._gap_err[c], 0.0)
-        ev = x[c, 3] - self._lead[1]
-        y = x[c, 1] - self._sc.target_lane_y
-        psi = (x[c, 2] + math.pi) % (2 * math.pi) - math.pi
-        u = self._u[c, 0]
-        ell = (
-            w.q_gap * e * e
-            + w.q_speed * ev * ev
-            + w.q_lat * y * y
-            + w.q_heading * psi * psi
-            + w.r_u * u * u
-            + w.r_jerk * jerk * jerk
-            + w.r_steer_rate * steer_rate * steer_rate
-        )
-        return np.minimum(ell, w.cost_cap)
-
-    def _build_keys(self) -> None:
+    def _build_info_keys(self) -> None:
         n = self.n_vehicles
-        self._k_rank = [(f"spacing_error_{k}", f"gap_{k}", f"spacing_{k}") for k in range(1, n)]
-        self._k_veh = [
-            (
+        keys: list[str] = []
+        for k in range(1, n):
+            keys += [f"spacing_error_{k}", f"gap_{k}", f"spacing_{k}"]
+        for i in range(n):
+            keys += [
                 f"speed_{i}",
                 f"accel_{i}",
                 f"u_{i}",
@@ -551,76 +471,84 @@ class PlatoonEnv(RenderMixin, gym.Env):
                 f"lateral_error_{i}",
                 f"yaw_rate_{i}",
                 f"yaw_rate_limit_{i}",
-            )
-            for i in range(n)
-        ]
-        self._keys_built = True
-
-    def _info(self, action_clipped: int, collision: bool, departure: bool) -> dict[str, float]:
-        if not self._keys_built:
-            self._build_keys()
-        x = self._x
-        order = self._order
-        X, v = x[:, 0], x[:, 3]
-        ranked = order[1:]
-        spacing = self._px[ranked] - X[ranked]
-        gaps = spacing - self._length
-        errs = self._gap_err[ranked]
-        ylim = self._true.yaw_rate_limit(v)
-        yr = x[:, 5]
-        lat = x[:, 1] - self._sc.target_lane_y
-        info: dict[str, float] = {"t": self.time}
-        for (ke, kg, ks), e, g, s in zip(
-            self._k_rank, errs.tolist(), gaps.tolist(), spacing.tolist(), strict=True
-        ):
-            info[ke] = e
-            info[kg] = g
-            info[ks] = s
-        acc = self._acc
-        for keys, vals in zip(
-            self._k_veh,
-            zip(
-                v.tolist(),
-                acc.tolist(),
-                self._u[:, 0].tolist(),
-                self._u[:, 1].tolist(),
-                lat.tolist(),
-                yr.tolist(),
-                ylim.tolist(),
-                strict=True,
-            ),
-            strict=True,
-        ):
-            for k, val in zip(keys, vals, strict=True):
-                info[k] = val
-        min_gap = float(gaps.min()) if gaps.size else math.inf
-        self._min_gap_episode = min(self._min_gap_episode, min_gap)
-        closing = self._pv[ranked] - v[ranked]
-        inv_ttc = np.where(gaps > 0, -closing / np.maximum(gaps, 1e-6), 0.0)
-        ratio = np.abs(yr) / ylim
-        awmin, awmax = self._accel_window
-        c = self._ctrl
-        info.update(
-            min_gap=min_gap,
-            min_spacing=float(spacing.min()) if spacing.size else math.inf,
-            min_gap_episode=float(self._min_gap_episode),
-            spacing_error_max=float(np.max(np.abs(errs))) if errs.size else 0.0,
-            speed_error_max=float(np.max(np.abs(v[c] - self._lead[1]))),
-            lateral_error_max=float(np.max(np.abs(lat[c]))),
-            yaw_rate_ratio_max=float(ratio.max()),
-            yaw_rate_violations=float(np.count_nonzero(ratio > 1.0)),
-            accel_window_min=awmin,
-            accel_window_max=awmax,
-            accel_window_violations=float(np.count_nonzero((acc < awmin) | (acc > awmax))),
-            inverse_ttc_max=float(max(inv_ttc.max(), 0.0)) if inv_ttc.size else 0.0,
-            collision=float(collision),
-            road_departure=float(departure),
-            stage_cost=float(self._last_cost),
-            action_clipped=float(action_clipped),
-            action_clipped_total=float(self._clipped_total),
-            obs_clipped=float(self._obs_clipped),
+            ]
+        keys += list(AGG_NAMES)
+        self._info_keys = tuple(keys)
+        self._info_buf = np.zeros(len(keys))
+        self._obs_buf = np.zeros(self.observation_space.shape, np.float32)
+        self._acc = np.zeros(n)
+        c = self.cost
+        self._w = np.array(
+            [
+                c.q_gap,
+                c.q_speed,
+                c.q_lat,
+                c.q_heading,
+                c.r_u,
+                c.r_jerk,
+                c.r_steer_rate,
+                c.cost_cap,
+            ]
         )
-        return info
+
+    def _post(self, dt: float, n_clipped: int):
+        """Observation, stage cost, safety flags and info after the state update (one kernel)."""
+        sc = self._sc
+        k = self._k
+        lead = np.array([self._lx[k], self._lv[k], self._la[k]])
+        glob = np.array(
+            [
+                self.model.nominal.tau,
+                sc.time_gap if sc.spacing == "timegap" else 0.0,
+                self._standstill_gap,
+                min(self.time / sc.duration, 1.0),
+            ]
+        )
+        cost, collision, departure, n_obs_clip = post_step(
+            self._x,
+            self._u,
+            self._P,
+            self._acc,
+            self._aux,
+            self._dx,
+            sc.prescribed_leader,
+            float(self._la[k]),
+            lead,
+            sc.target_lane_y,
+            sc.centre_spacing,
+            self._length,
+            self._width,
+            sc.standstill_gap,
+            sc.time_gap if sc.spacing == "timegap" else 0.0,
+            self._road_half,
+            self._ctrl,
+            self._u_cmd_prev,
+            self._delta_prev,
+            self._ap_old,
+            self._d_old,
+            dt,
+            self._w,
+            glob,
+            self._obs_low,
+            self._obs_high,
+            self._awin,
+            self._obs_buf,
+            self._info_buf,
+        )
+        self._last_cost = float(cost)
+        self._obs_clipped = int(n_obs_clip)
+        info: dict[str, float] = {"t": self.time}
+        info.update(zip(self._info_keys, self._info_buf.tolist(), strict=True))
+        self._min_gap_episode = min(self._min_gap_episode, info["min_gap"])
+        info["min_gap_episode"] = float(self._min_gap_episode)
+        info["accel_window_min"] = float(self._awin[0])
+        info["accel_window_max"] = float(self._awin[1])
+        info["stage_cost"] = self._last_cost
+        info["action_clipped"] = float(n_clipped)
+        info["action_clipped_total"] = float(self._clipped_total)
+        info["obs_clipped"] = float(self._obs_clipped)
+        self._last_info = info
+        return self._obs_buf.copy(), info, bool(collision), bool(departure)
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -651,12 +579,12 @@ class PlatoonEnv(RenderMixin, gym.Env):
         self._P = np.ascontiguousarray(self._true.to_array()[None, :])
         self._length, self._width = self._true.length, self._true.width
         self._road_half = sc.road_half_width
-        self._accel_window = self._true.accel_window
+        self._awin = np.array(self._true.accel_window)
         self._standstill_gap = (
             sc.centre_spacing - self._length if sc.centre_spacing > 0 else sc.standstill_gap
         )
-        n_grid = self.max_steps + 2
-        self._lx, self._lv, self._la = sc.leader_state(np.arange(n_grid) * self.dt)
+        self._n_steps = episode_steps(ENV_ID, sc.duration, self.dt)
+        self._lx, self._lv, self._la = sc.leader_state(np.arange(self._n_steps + 2) * self.dt)
         self._k = 0
         lay = sc.initial_layout(self.n_vehicles, self._length)
         self._x = np.zeros((self.n_vehicles, pm.N_STATES))
@@ -669,10 +597,11 @@ class PlatoonEnv(RenderMixin, gym.Env):
         self._clipped_total = 0
         self._last_cost = 0.0
         self._min_gap_episode = math.inf
-        self._update_aux()
-        self._relations()
-        obs = self._obs()
-        info = self._info(0, False, False)
+        if not hasattr(self, "_info_keys"):
+            self._build_info_keys()
+        self._ap_old = self._x[:, 6].copy()
+        self._d_old = np.zeros(self.n_vehicles)
+        obs, info, _, _ = self._post(0.0, 0)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -683,42 +612,38 @@ class PlatoonEnv(RenderMixin, gym.Env):
         a, n_clipped = check_action(ENV_ID, action, (self._n_act,))
         self._clipped_total += n_clipped
         umin, umax = self.u_limits
-        c = self._ctrl
-        acc = a[0::2] if self._steer else a
-        self._u[c, 0] = np.where(acc >= 0, acc * umax, acc * -umin)
-        if self._steer:
-            self._u[c, 1] = a[1::2] * self.delta_max
-        ap_old = self._x[c, 6].copy()
-        d_old = self._delta_prev[c].copy()
+        pre_step(
+            a,
+            self._u,
+            self._x,
+            self._ctrl,
+            self._steer,
+            umin,
+            umax,
+            self.delta_max,
+            self._ap_old,
+            self._d_old,
+        )
         pm._rk4_batch(self._x, self._u, self._P, self._h, self._nsub)
         self._k += 1
         if self._sc.prescribed_leader:
             self._set_prescribed_leader()
-        if not np.all(np.isfinite(self._x)):
+        if not np.isfinite(self._x).all():
             raise FloatingPointError(
                 f"{ENV_ID}: plant state became non-finite at t = {self.time:.3f} s"
             )
         self._u_cmd_prev = self._u[:, 0].copy()
         self._delta_prev = self._u[:, 1].copy()
-        self._update_aux()
-        self._relations()
-        obs = self._obs()
-        jerk = (self._x[c, 6] - ap_old) / self.dt
-        steer_rate = (self._u[c, 1] - d_old) / self.dt
-        ell = self._stage_costs(jerk, steer_rate)
-        cost = float(ell.mean())
-        self._last_cost = cost
-        reward = -self.dt * cost
-        collision, departure = self._safety()
-        terminated = bool(collision or departure)
+        obs, info, collision, departure = self._post(self.dt, n_clipped)
+        reward = -self.dt * self._last_cost
+        terminated = collision or departure
         if terminated:
-            remaining = max(self.max_steps - self._k, 0)
+            remaining = max(self._n_steps - self._k, 0)
             reward -= self.cost.collision_penalty + self.cost.cost_cap * self.dt * remaining
-        truncated = (not terminated) and self._k >= self.max_steps
-        info = self._info(n_clipped, collision, departure)
+        truncated = (not terminated) and self._k >= self._n_steps
         if self.render_mode == "human":
             self.render()
-        return obs, float(reward), terminated, bool(truncated), info
+        return obs, float(reward), terminated, truncated, info
 
     # ------------------------------------------------------------------ rendering
     def _make_renderer(self):
@@ -737,14 +662,8 @@ class PlatoonEnv(RenderMixin, gym.Env):
             controlled=self.controlled,
             t=self.time,
             title=f"Platoon-v0 [{sc.name}]",
-            min_gap=float(self._info_min_gap()),
+            min_gap=float(self._last_info["min_gap"]),
         )
-
-    def _info_min_gap(self) -> float:
-        ranked = self._order[1:]
-        if ranked.size == 0:
-            return math.nan
-        return float(np.min(self._px[ranked] - self._x[ranked, 0]) - self._length)
 
 
 _VALID_KWARGS = (

@@ -16,7 +16,8 @@ Named scenarios (``scenario=`` of the env, or ``make_scenario(name, rng)``):
 * ``"string-timegap"`` — the same with the constant time-gap policy gap = L + h v
   (spec §3.4, h = 1 s [GUESS], L = 1 m), initial gaps on that policy (31 m at 30 m/s).
 * ``"brake"`` / ``"brake-timegap"`` — hard braking to standstill: N = 10 (leader + 9), 25 m/s,
-  the leader brakes at −6 m/s² from t = 1 s to a stop (at 5.2 s), 20 s; constant 2 m spacing /
+  the leader brakes at −6 m/s² from t = 1 s to a stop (at 5.2 s), 20 s at dt = 50 ms (the
+  random family's); constant 2 m spacing /
   time gap h = 1 s, L = 2 m.  Members of the random family's braking branch, fixed for tests.
 * ``"formation"`` — the formation paper's §6 (specs/platoon-formation.md): vehicles A–E at
   18/25/24/22/27 m/s; B and E in the target lane (lane two, Y = 0), A, C, D in the outer lanes
@@ -389,6 +390,7 @@ SCENARIOS: dict[str, PlatoonScenario | None] = {
         name="brake",
         n_vehicles=10,
         duration=20.0,
+        dt=0.05,
         v0=25.0,
         standstill_gap=2.0,
         leader_accel=_BRAKE,
@@ -397,6 +399,7 @@ SCENARIOS: dict[str, PlatoonScenario | None] = {
         name="brake-timegap",
         n_vehicles=10,
         duration=20.0,
+        dt=0.05,
         v0=25.0,
         spacing="timegap",
         time_gap=1.0,

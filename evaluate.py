@@ -138,6 +138,42 @@ def _add_filtered(policies: dict[str, object], env_id: str, args: argparse.Names
         )
 
 
+# Scenarios evaluated at seed 0 per env: (table label, scenario, env kwargs); default "paper".
+PAPER_SCENARIOS: dict[str, tuple[tuple[str, str, dict], ...]] = {
+    # textbook Example 19.2 (tau 0.1 and 0.5), the time-gap policy, hard braking with N = 10
+    "Platoon-v0": (
+        ("string", "string", {}),
+        ("string-tau0.5", "string", {"tau": 0.5}),
+        ("string-timegap", "string-timegap", {}),
+        ("brake", "brake", {}),
+        ("brake-timegap", "brake-timegap", {}),
+    ),
+}
+
+
+def _usable_policies(env_id: str, policies: dict, scenario: str, kw: dict) -> dict:
+    """The policies that can act on ``scenario``: a controller's ``scenario_kinds`` must hold the
+    scenario's kind, a learned policy's observation space must match the env's (Platoon-v0 has
+    one env id for several N and two action layouts)."""
+    import gymnasium as gym
+
+    env = gym.make(env_id, scenario=scenario, **kw)
+    env.reset(seed=0)
+    kind = getattr(getattr(env.unwrapped, "scenario", None), "kind", None)
+    out = {}
+    for name, p in policies.items():
+        policy = p() if callable(p) and not hasattr(p, "predict") else p
+        kinds = getattr(policy, "scenario_kinds", None)
+        if kinds is not None and kind is not None and kind not in kinds:
+            continue
+        space = getattr(getattr(policy, "model", None), "observation_space", None)
+        if space is not None and space.shape != env.observation_space.shape:
+            continue
+        out[name] = policy
+    env.close()
+    return out
+
+
 def _fmt(v) -> str:
     if isinstance(v, str):
         return v
@@ -237,11 +273,19 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
     policies = _policies_for(env_id, wanted)
     if env_id == "LateralTracking-v0":
         _add_filtered(policies, env_id, args)
-    paper = evaluate(env_id, policies, seeds=[0], scenario="paper", progress=not args.quiet)
+    paper = []
+    for label, scen, kw in PAPER_SCENARIOS.get(env_id, (("paper", "paper", {}),)):
+        usable = _usable_policies(env_id, policies, scen, kw)
+        eps = evaluate(
+            env_id, usable, seeds=[0], scenario=scen, env_kwargs=kw, progress=not args.quiet
+        )
+        for ep in eps:
+            ep.scenario = label
+        paper += eps
     rand = (
         evaluate(
             env_id,
-            policies,
+            _usable_policies(env_id, policies, "random", {}),
             seeds=range(args.seed_offset, args.seed_offset + args.seeds),
             scenario="random",
             progress=not args.quiet,
@@ -300,6 +344,9 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
             "distance_ratio",
             "max_constraint_ratio_peak",
             "max_constraint_ratio_violation_s",
+            "tracking_max_m",
+            "collision",
+            "min_gap_episode",
             "controller_ms_p50",
             "controller_ms_p99",
         )
@@ -317,7 +364,8 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
             )
     (out / "summary.json").write_text(json.dumps(rows, indent=2))
     if not args.no_plots:
-        plot_paper(env_id, paper, out / "paper.png")
+        first = paper[0].scenario if paper else None
+        plot_paper(env_id, [ep for ep in paper if ep.scenario == first], out / "paper.png")
         if env_id == "TruckRollover-v0" and {"mpc", "empc"} <= set(policies):
             from vehgym.plots.truck_empc import paper_figures
 
@@ -341,6 +389,12 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
 
             peaks = lateral_figures(paper, out)
             (out / "figures.json").write_text(json.dumps(peaks, indent=2))
+
+        if env_id == "Platoon-v0":
+            from vehgym.plots.platoon import string_figures
+
+            for name in string_figures(out):
+                print(f"Platoon-v0 figure: {out / name}")
     return rows
 
 

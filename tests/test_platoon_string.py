@@ -183,3 +183,18 @@ def test_hard_braking_to_standstill_n10(braking):
     # followers collide (reported in the README); the env terminates on the collision
     _, infos, term = braking["pd-spacing"]
     assert term and infos[-1]["collision"] == 1.0
+
+
+def test_textbook_figure_is_written_with_its_peaks(tmp_path):
+    from vehgym.plots.platoon import STRING_CASES, string_figures
+
+    res = string_figures(tmp_path, cases=STRING_CASES[:1])
+    name = STRING_CASES[0][0]
+    assert (tmp_path / name).stat().st_size > 20_000
+    np.testing.assert_allclose(
+        res[name]["spacing_peak"], [0.269, 0.243, 0.219, 0.200, 0.185], atol=0.003
+    )
+    # spec §2.3.6: velocity-difference peaks 0.254, 0.173, 0.140, 0.120, 0.105 m/s
+    np.testing.assert_allclose(
+        res[name]["dv_peak"], [0.254, 0.173, 0.140, 0.120, 0.105], atol=0.004
+    )

@@ -122,6 +122,23 @@ METRIC_SPECS: dict[str, MetricSpec] = {
             ("steering rate δ̇ [rad/s]", ("delta_rate",), "rad/s", 1.0),
         ),
     ),
+    # Platoon-v0 (issue 10): spacing errors of the followers (string scenarios), gaps, collisions.
+    # The per-vehicle plot keys are those of the default N = 6 (leader + 5 followers).
+    "Platoon-v0": MetricSpec(
+        tracking="spacing_error_max",
+        tracking_unit="m",
+        safety="inverse_ttc_max",  # closing speed / bumper gap, 1/s
+        safety_limit=0.5,  # time to collision below 2 s
+        failures=("collision", "road_departure"),
+        efforts=("effort",),
+        finals=("min_gap_episode",),
+        plots=(
+            ("spacing error e_i [m]", tuple(f"spacing_error_{i}" for i in range(1, 6)), "m", 1.0),
+            ("speed v_i [m/s]", tuple(f"speed_{i}" for i in range(6)), "m/s", 1.0),
+            ("acceleration a_i [m/s²]", tuple(f"accel_{i}" for i in range(6)), "m/s²", 1.0),
+            ("bumper gap (minimum) [m]", ("min_gap",), "m", 1.0),
+        ),
+    ),
 }
 
 

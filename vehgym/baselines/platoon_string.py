@@ -82,6 +82,7 @@ class _StringController(Controller):
 
     env_ids = (ENV_ID,)
     needs_reset_env = True  # gains, policy and model come from the episode's scenario
+    scenario_kinds = ("string",)  # evaluate.py skips these on the formation scenarios
 
     _FIELDS = (
         "gap_error",

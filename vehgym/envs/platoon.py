@@ -131,6 +131,7 @@ minimum), ``spacing_error_max`` (max |e_k|), ``speed_error_max``, ``lateral_erro
 ``yaw_rate_ratio_max`` (max |γ|/γ_max), ``yaw_rate_violations`` (vehicles outside),
 ``accel_window_min`` / ``accel_window_max`` (the paper's Eq. 25 window ±g sqrt(μ² − 0.16)),
 ``accel_window_violations``, ``inverse_ttc_max`` (max closing speed / gap, 1/s),
+``effort`` (RMS over the controlled vehicles of the acceleration command, m/s²),
 ``collision``, ``road_departure``, ``stage_cost``, ``action_clipped``,
 ``action_clipped_total``, ``obs_clipped``.
 
@@ -360,6 +361,8 @@ class PlatoonEnv(RenderMixin, gym.Env):
         self.scenario: PlatoonScenario | None = None
         self._sc: PlatoonScenario = template  # the active scenario once reset (internal alias)
         self._min_gap_episode = math.inf
+        self._ap_old = np.zeros(self.n_vehicles)
+        self._d_old = np.zeros(self.n_vehicles)
         self._renderer = None
         self._k = 0
         self._x = np.zeros((self.n_vehicles, pm.N_STATES))
@@ -475,7 +478,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         keys += list(AGG_NAMES)
         self._info_keys = tuple(keys)
         self._info_buf = np.zeros(len(keys))
-        self._obs_buf = np.zeros(self.observation_space.shape, np.float32)
+        self._obs_buf = np.zeros(len(self.obs_names), np.float32)
         self._acc = np.zeros(n)
         c = self.cost
         self._w = np.array(
@@ -544,6 +547,8 @@ class PlatoonEnv(RenderMixin, gym.Env):
         info["accel_window_min"] = float(self._awin[0])
         info["accel_window_max"] = float(self._awin[1])
         info["stage_cost"] = self._last_cost
+        uc = self._u[self._ctrl, 0]
+        info["effort"] = float(np.sqrt(np.mean(uc * uc)))
         info["action_clipped"] = float(n_clipped)
         info["action_clipped_total"] = float(self._clipped_total)
         info["obs_clipped"] = float(self._obs_clipped)

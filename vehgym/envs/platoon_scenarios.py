@@ -5,7 +5,8 @@ One :class:`PlatoonScenario` object is the single source of every time signal: t
 leader in the plant, the observation's leader entries and a controller's horizon preview all call
 :meth:`PlatoonScenario.leader_state`, so they can never disagree (DESIGN "Scenario object").
 
-Named scenarios (``scenario=`` of the env, or ``make_scenario(name, rng)``):
+Named scenarios (``scenario=`` of the env, or ``make_scenario(name, rng)``; ``"paper"`` is an
+alias of ``"string"``, the name train.py and evaluate.py use for every env's source setup):
 
 * ``"string"`` — textbook Example 19.2 (specs/platoon-string.md §2.3.5): a leader and 5
   followers in one lane at 30 m/s [GUESS, §19.2] with 1 m bumper gaps [GUESS, §19.2]; the
@@ -383,8 +384,12 @@ def _formation() -> PlatoonScenario:
 _FORMATION = _formation()
 _BRAKE = ((1.0, -6.0),)
 
+_STRING = PlatoonScenario()
+
 SCENARIOS: dict[str, PlatoonScenario | None] = {
-    "string": PlatoonScenario(),
+    "string": _STRING,
+    # the source document's setup under the name every vehgym env uses for it (DESIGN)
+    "paper": _STRING,
     "string-timegap": PlatoonScenario(name="string-timegap", spacing="timegap", time_gap=1.0),
     "brake": PlatoonScenario(
         name="brake",

@@ -251,9 +251,34 @@ def make_vec_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_env:
     first reset (then continues its own stream).  ``vec_env="auto"`` is DummyVecEnv: a vehgym
     step (30–70 µs) is cheaper than SubprocVecEnv's inter-process round trip, and on the 2-core
     machines 8 envs in one process trained 3.3x faster than 2 processes (benchmarks/bench_training.py);
-    ``"subproc"`` still gives one process per env."""
+    ``"subproc"`` still gives one process per env.  ``"native"`` steps all envs as one batch
+    (the env's ``vector_entry_point``, same-step autoreset) behind vehgym's SB3 adapter
+    (``vehgym.sb3_vec.GymnasiumVecEnv``) and ``VecMonitor``."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    if vec_env == "native":
+        import gymnasium as gym
+        from gymnasium.vector import AutoresetMode
+        from stable_baselines3.common.vec_env import VecMonitor
+
+        import vehgym  # noqa: F401  (registers the env ids)
+        from vehgym.sb3_vec import GymnasiumVecEnv
+
+        if gym.spec(env_id).vector_entry_point is None:
+            raise SystemExit(
+                f"train.py: error: --vec-env native: {env_id} has no native vector env"
+            )
+        native = gym.make_vec(
+            env_id,
+            num_envs=n_envs,
+            vectorization_mode="vector_entry_point",
+            autoreset_mode=AutoresetMode.SAME_STEP,
+            **env_kwargs,
+        )
+        batched = VecMonitor(GymnasiumVecEnv(native))
+        batched.seed(seed)
+        batched.action_space.seed(seed)
+        return batched
     fns = [EnvFactory(env_id, env_kwargs) for _ in range(n_envs)]
     use_subproc = vec_env == "subproc"
     venv = SubprocVecEnv(fns) if use_subproc else DummyVecEnv(fns)
@@ -464,10 +489,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     p.add_argument(
         "--vec-env",
-        choices=("auto", "dummy", "subproc"),
+        choices=("auto", "dummy", "subproc", "native"),
         default="auto",
         help="auto (default): DummyVecEnv, faster than subprocesses for these cheap envs; "
-        "subproc: one process per env",
+        "subproc: one process per env; native: the env's batched vector env (one array step)",
     )
     p.add_argument(
         "--scenario", default="random", help="training scenario passed to gym.make (default random)"

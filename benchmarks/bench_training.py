@@ -5,7 +5,9 @@ with the training envs in 1 process (DummyVecEnv) and in 2 worker processes (Sub
     python benchmarks/bench_training.py [--env TruckRollover-v0] [--steps 32768] [--repeats 1]
 
 Cases: ``1 proc x1`` (one env), ``1 proc x8`` (8 envs stepped in the main process, the setting of
-the shipped PPO agents), ``2 proc x2`` (SubprocVecEnv, one env per worker process).  Uses the
+the shipped PPO agents), ``2 proc x2`` (SubprocVecEnv, one env per worker process), and, for
+envs with a native batched vector env, ``x8`` / ``x64`` native (``train.py --vec-env native``)
+against ``x64`` DummyVecEnv.  Uses the
 committed PPO hyperparameters of each env (``agents/<EnvId>/ppo.yml``) except ``n_envs``, with
 ``n_steps`` scaled so every case collects the same rollout size per update; torch runs on one
 thread.  Not a test: numbers depend on the machine and its load; compare within one run.
@@ -53,6 +55,8 @@ def steps_per_second(env_id: str, n_envs: int, vec_env: str, steps: int, seed: i
 
 
 def main() -> None:
+    import gymnasium as gym
+
     import vehgym
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -70,10 +74,16 @@ def main() -> None:
         ("1 proc x1 (DummyVecEnv)", 1, "dummy"),
         ("1 proc x8 (DummyVecEnv)", 8, "dummy"),
         ("2 proc x2 (SubprocVecEnv)", 2, "subproc"),
+        ("1 proc x8 (native batch)", 8, "native"),
+        ("1 proc x64 (DummyVecEnv)", 64, "dummy"),
+        ("1 proc x64 (native batch)", 64, "native"),
     ]
     print(f"{'env':20s} {'case':28s} {'PPO env steps/s':>16s}")
     for env_id in envs:
+        has_native = gym.spec(env_id).vector_entry_point is not None
         for label, n, kind in cases:
+            if kind == "native" and not has_native:
+                continue
             rates = [
                 steps_per_second(env_id, n, kind, args.steps, seed=r) for r in range(args.repeats)
             ]

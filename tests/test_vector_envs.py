@@ -217,3 +217,29 @@ def test_sb3_adapter_trains_on_the_native_vector_env(env_id, tmp_path):
     with pytest.raises(ValueError, match="SAME_STEP"):
         GymnasiumVecEnv(gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point"))
     sb3_env.close()
+
+
+@pytest.mark.parametrize("env_id", NATIVE)
+def test_train_py_native_vec_env_is_the_batched_env_behind_the_sb3_adapter(env_id):
+    pytest.importorskip("stable_baselines3")
+    import importlib.util
+    from pathlib import Path
+
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from vehgym.sb3_vec import GymnasiumVecEnv
+
+    path = Path(__file__).resolve().parents[1] / "train.py"
+    spec = importlib.util.spec_from_file_location("vehgym_train_script", path)
+    train = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(train)
+    venv = train.make_vec_env(env_id, 3, 5, {"scenario": "random"}, "native")
+    assert isinstance(venv, VecMonitor) and isinstance(venv.venv, GymnasiumVecEnv)
+    obs = venv.reset()
+    # seeded like DummyVecEnv: sub-env i starts as gym.make(...).reset(seed=5 + i)
+    for i in range(3):
+        single = gym.make(env_id, scenario="random").reset(seed=5 + i)[0]
+        np.testing.assert_array_equal(obs[i], single)
+    obs, rew, done, infos = venv.step(np.zeros((3, *venv.action_space.shape)))
+    assert obs.shape[0] == 3 and rew.shape == (3,) and len(infos) == 3
+    venv.close()

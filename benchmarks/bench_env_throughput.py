@@ -83,8 +83,8 @@ def main() -> None:
         ax.barh(names, [medians[n] for n in names], color="C0")
         for i, n in enumerate(names):
             ax.text(medians[n], i, f" {medians[n]:,.0f}", va="center", fontsize=8)
-        ax.set_xscale("log")
-        ax.set_xlabel("single-env steps per second (random actions, log scale)")
+        ax.set_xlim(0, 1.2 * max(medians.values()))
+        ax.set_xlabel("single-env steps per second (random actions, render off)")
         ax.invert_yaxis()
         fig.suptitle("env throughput, one run (see the command in the README)", fontsize=9)
         fig.tight_layout()

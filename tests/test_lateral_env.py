@@ -233,3 +233,17 @@ def test_random_roads_stay_inside_the_curvature_bound_unless_scaled() -> None:
         gmax = max(gmax, env.unwrapped.scenario.max_abs_curvature())
         assert info["outside_guarantee"] == 1.0
     assert 0.0025 < gmax <= 0.005
+
+
+def test_spin_terminates_when_the_rear_axle_passes_its_force_peak() -> None:
+    """A 0.25 rad steer step at 75 km/h (far beyond the friction limit): the rear axle saturates
+    and the env ends the episode as a spin, with the rear slip past the Magic-Formula peak."""
+    env = gym.make(ENV_ID, termination_multiple=25.0)
+    env.reset(seed=0, options={"state": [0, 0, 0, 0, 0.25]})
+    peak = LateralParams().peak_slip[1]
+    for _ in range(400):
+        _, _, term, _, info = env.step(np.array([1.0], np.float32))
+        if term:
+            break
+    assert term and info["spin"] == 1.0 and info["off_track"] == 0.0
+    assert abs(info["alpha_r"]) > peak and info["sat_r"] > 0.999

@@ -85,9 +85,13 @@ states), ``sat_f``/``sat_r`` (friction utilisation of each axle), ``gamma``, ``s
 nominal_params=None, bounds=None, preview_points=20, preview_stride=1, termination_multiple=5.0,
 curvature_scale=1.0, cost_cap=10.0, violation_penalty=1.0, max_substep=5e-3, render_mode=None)``
 
-* ``scenario``: ``"paper"``, ``"step"``, ``"clothoid"``, ``"random"`` (redrawn at every reset
-  from ``np_random``) or a :class:`~vehgym.envs.lateral_roads.LateralScenario` (e.g. from
-  :func:`~vehgym.envs.lateral_roads.from_highway_env_lane`).
+* ``scenario``: ``"paper"`` (the spec §5 S-curve, ±0.0025 1/m steps at 2, 10, 18 s, 30 s),
+  ``"step"``, ``"clothoid"``, ``"random"`` (curvature levels |γ| ≤ ``gamma_max`` with jumps;
+  redrawn at every reset from ``np_random``), ``"random-clothoid"`` (the same levels joined by
+  clothoids with |dγ/ds| ≤ 5e-5 1/m²: the roads the MPC guarantee covers) or a
+  :class:`~vehgym.envs.lateral_roads.LateralScenario` (e.g. from
+  :func:`~vehgym.envs.lateral_roads.from_highway_env_lane`); see
+  :mod:`vehgym.envs.lateral_roads`.
 * ``v_x``: constant speed, m/s, in [5, 40] (the paper: 75 km/h).  ``mu``: road adhesion in
   [0.1, 1.2] (sets the tire peak; the a_y bound is capped at 0.8 μ g).
 * ``params`` / ``nominal_params``: :class:`~vehgym.models.lateral_params.LateralParams` or a dict

@@ -67,7 +67,7 @@ def figure_signals(
     title: str,
     ylim_bounds: float = 3.0,
 ) -> dict[str, float]:
-    """One panel per ``(signal, bound key, label, scale)``; the bounds dashed in red.
+    """One panel per ``(signal, bound key, label, scale)``; the bounds dashed in black.
 
     The y-axis is limited to ``ylim_bounds`` × the bound so a diverging policy does not flatten
     the others (its curve leaves the frame, the peak is printed in the legend).  Returns
@@ -75,7 +75,7 @@ def figure_signals(
     """
     plt = _plt()
     colours = _colours(episodes)
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.3 * len(panels)), sharex=True)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.3 * len(panels)), sharex=True)
     axes = np.atleast_1d(axes)
     out: dict[str, float] = {}
     longest = max(episodes, key=lambda e: e.trajectory["t"].size)  # bounds drawn from it
@@ -95,12 +95,12 @@ def figure_signals(
             )
             bmax = max(bmax, float(np.max(b)))
             if ep is longest:
-                ax.plot(t, b * scale, "r--", lw=0.9)
-                ax.plot(t, -b * scale, "r--", lw=0.9)
+                ax.plot(t, b * scale, "k--", lw=0.9)
+                ax.plot(t, -b * scale, "k--", lw=0.9)
         ax.set_ylim(-ylim_bounds * bmax * scale, ylim_bounds * bmax * scale)
         ax.set_ylabel(label, fontsize=8)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left")
+        ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
@@ -111,8 +111,10 @@ def figure_signals(
 
 def paper_figures(episodes: Sequence[Any], out: Path) -> dict[str, float]:
     """Figs. 3–6 into ``out`` (fig3_curvature.png, fig4_safety.png, fig5_comfort.png,
-    fig6_actuator.png); returns the peaks they show."""
+    fig6_actuator.png); returns the peaks they show.  The uncontrolled ``none`` run is left out
+    of the figures (it leaves the road at 3.4 s; the tables keep it)."""
     out.mkdir(parents=True, exist_ok=True)
+    episodes = [e for e in episodes if e.policy != "none"] or list(episodes)
     stats = figure_curvature(episodes, out / "fig3_curvature.png")
     stats |= figure_signals(
         episodes,
@@ -122,7 +124,7 @@ def paper_figures(episodes: Sequence[Any], out: Path) -> dict[str, float]:
             ("e_psi", "e_psi_bound", "e_ψ [deg]", _DEG),
             ("yaw_rate", "yaw_rate_bound", "yaw rate dψ/dt [rad/s]", 1.0),
         ],
-        "Fig. 4: safety constraints (red dashed: bounds of spec §2.6), paper scenario",
+        "Fig. 4: safety constraints (black dashed: bounds of spec §2.6), paper scenario",
     )
     stats |= figure_signals(
         episodes,

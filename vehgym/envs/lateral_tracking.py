@@ -54,8 +54,8 @@ same quantity on the control grid (stride 1) for any n.  N = ``preview_points`` 
 
 ``reward = −min(ℓ / ℓ_ref, cost_cap) − violation_penalty · [any §2.6 state bound violated]`` with
 the MPC stage cost ℓ = xᵀQx + R u² of spec §3.1 in SI units, Q = diag(40, 1, 1, 1, 20) on
-[e_y, v_y, e_ψ, ψ̇, δ], R = 2 on u = δ̇, and ℓ_ref = 40 · 0.2² = 1.6 (ℓ of sitting on the e_y
-bound): a policy on the lateral bound earns about −1 per step.  Defaults: cost_cap = 10,
+[e_y, v_y, e_ψ, ψ̇, δ], R = 2 on u = δ̇, and ℓ_ref = 40 · e_y,max² (1.6 at the default 0.2 m:
+ℓ of sitting on the e_y bound): a policy on the lateral bound earns about −1 per step.  Defaults: cost_cap = 10,
 violation_penalty = 1.  On termination the remaining steps of the episode are charged at
 ``cost_cap + violation_penalty`` each, so failing is never cheaper than continuing.
 

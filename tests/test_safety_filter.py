@@ -224,3 +224,53 @@ def test_gymnasium_wrapper_and_sb3_policy():
     pol.reset(base)
     a, state = pol.predict(obs, deterministic=True)
     assert a.shape == (1,) and a.dtype == np.float32 and state is None
+
+
+def test_shipped_ppo_agent_with_filter_linear_model_0_exits():
+    """The shipped PPO agent (agents/LateralTracking-v0/ppo.zip, once trained) behind the
+    predictive filter on the linear model: 50 episodes of admissible curvature, every QP
+    feasible with the terminal set, X held (skipped while no agent is shipped)."""
+    from vehgym.agents import AGENTS_DIR, load_agent
+    from vehgym.envs.lateral_tracking import OBS_INDEX, OBS_NAMES
+    from vehgym.safety import PredictiveSafetyFilter
+
+    path = AGENTS_DIR / "LateralTracking-v0" / "ppo.zip"
+    if not path.exists():
+        pytest.skip("no shipped PPO agent for LateralTracking-v0 yet")
+    agent = load_agent(path)
+    s = paper_sets(GuaranteeDesign(tube=True))
+    N = s.design.N
+    f = PredictiveSafetyFilter(
+        s.A,
+        s.B,
+        s.E,
+        s.C_out,
+        s.stage_y_max,
+        s.stage_u_max,
+        s.terminal.A,
+        s.terminal.b,
+        s.xbar[:, None],
+        K=s.K,
+    )
+    n_prev = sum(1 for n in OBS_NAMES if n.startswith("gamma_preview_"))
+    keys = ("e_y", "v_y", "e_psi", "yaw_rate", "delta")
+    rng = np.random.default_rng(21)
+    for _ in range(50):
+        gam = _admissible_sequence(rng, s, 80 + max(N, n_prev) + 1)
+        x = s.xbar * gam[0]
+        for k in range(80):
+            obs = np.zeros(len(OBS_NAMES), dtype=np.float32)
+            obs[[OBS_INDEX[n] for n in keys]] = x
+            obs[OBS_INDEX["gamma"]] = gam[k]
+            for j in range(1, n_prev + 1):
+                obs[OBS_INDEX[f"gamma_preview_{j}"]] = gam[k + j - 1]
+            a, _ = agent.predict(obs, deterministic=True)
+            r = f.filter_preview(
+                x, float(np.asarray(a).reshape(-1)[0]) * s.u_max, gam[k : k + N + 1]
+            )
+            assert r.feasible
+            x = s.A @ x + s.B[:, 0] * r.u[0] + s.E[:, 0] * gam[k]
+            assert np.all(np.abs(x) <= s.y_max[:5] + 1e-12)
+    st = f.stats()
+    assert st["filter_terminal_relaxed"] == 0
+    print(f"PPO + filter intervention rate {st['filter_intervention_rate']:.3f}")

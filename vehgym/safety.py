@@ -386,6 +386,22 @@ class LateralFilterAdapter:
         self.sets = get_sets(
             u.model.nominal, u.constraints, float(u.v_x), float(u.dt), design or GuaranteeDesign()
         )
+        if self.sets.empty and self.sets.design.tube:
+            import dataclasses
+
+            # same fallback as the MPC: the linear-model design when the tube leaves no set
+            self.sets = get_sets(
+                u.model.nominal,
+                u.constraints,
+                float(u.v_x),
+                float(u.dt),
+                dataclasses.replace(self.sets.design, tube=False),
+            )
+        if self.sets.empty:
+            raise ValueError(
+                f"safety filter: no robust invariant set at v_x = {u.v_x:.4g} m/s with "
+                f"gamma_max = {u.constraints.gamma_max:.4g} 1/m; lower the speed or gamma_max"
+            )
         s = self.sets
         if mode not in ("predictive", "one-step"):
             raise ValueError(f"mode must be 'predictive' or 'one-step', got {mode!r}")

@@ -32,6 +32,7 @@ The environment's action is ``a = δ̇ / delta_rate_max`` (clipped to [−1, 1])
 from __future__ import annotations
 
 import dataclasses
+import logging
 from typing import Any
 
 import numpy as np
@@ -40,6 +41,8 @@ from ..models.lateral_params import LateralConstraints, LateralParams
 from .base import Controller
 from .lateral_guarantee import GuaranteeDesign, LateralSets, get_sets
 from .linear_mpc import LinearModel, LinearMPC, MPCConfig, MPCSolution
+
+logger = logging.getLogger(__name__)
 
 __all__ = ["LateralMPCCore", "LateralMPC", "make_mpc", "make_mpc_nominal", "STATE_KEYS"]
 
@@ -177,6 +180,26 @@ class LateralMPC(Controller):
         key = (p, c, float(u.v_x), float(u.dt), self.design)
         if self.core is None or key != self._key:
             sets = get_sets(p, c, float(u.v_x), float(u.dt), self.design)
+            if sets.empty and self.design.tube:
+                # e.g. 25 m/s with |γ| <= 0.0025: the mismatch tube leaves no terminal set; keep
+                # the linear-model guarantee and say so (stats()["guarantee_tube"] = 0).
+                logger.warning(
+                    "LateralMPC: tube terminal set empty at v_x = %.3g m/s (gamma_max %.3g); "
+                    "falling back to the linear-model design (no guarantee on the plant)",
+                    u.v_x,
+                    c.gamma_max,
+                )
+                sets = get_sets(
+                    p, c, float(u.v_x), float(u.dt), dataclasses.replace(self.design, tube=False)
+                )
+            if sets.empty:
+                raise ValueError(
+                    f"LateralMPC: no robust terminal set at v_x = {u.v_x:.4g} m/s with "
+                    f"gamma_max = {c.gamma_max:.4g} 1/m and curvature rate "
+                    f"{self.design.curvature_rate_max:.3g} 1/m^2 (the steady cornering state or "
+                    "its transients do not fit the §2.6 bounds); lower the env's "
+                    "bounds={'gamma_max': ...} or the speed"
+                )
             self.core = LateralMPCCore(sets)
             self._key = key
         else:
@@ -223,6 +246,8 @@ class LateralMPC(Controller):
                 if isinstance(v, (int, float)):
                     s[f"qp_{k}"] = float(v)
         s["infeasible_steps"] = float(self.n_infeasible)
+        if self.core is not None:
+            s["guarantee_tube"] = float(self.core.sets.design.tube)
         return s
 
 

@@ -29,17 +29,23 @@ from vehgym.evaluation import rollout
 
 
 def _timed(ctrl):
+    """Wrap ``solve_qp``: wall time and this thread's CPU time per solve (s).  The CPU time
+    (``time.thread_time``) leaves out the time the OS ran other processes, so on a loaded
+    machine it is the better measure of the work a solve costs."""
     times: list[float] = []
+    cpu: list[float] = []
     inner = ctrl.solve_qp
 
     def solve_qp(args):
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         u = inner(args)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
         return u
 
     ctrl.solve_qp = solve_qp
-    return times
+    return times, cpu
 
 
 def _row(name, t_ms, extra=""):
@@ -55,7 +61,15 @@ def main() -> None:
     ap.add_argument("--held-out", type=int, default=20)
     args = ap.parse_args()
 
-    print("per step on the paper scenario (ms):      p50       p99       max")
+    print("building controllers in a fresh process (ms)")
+    env = gym.make("TruckRollover-v0")
+    env.reset(seed=0)
+    for name in ("empc", "empc", "empc", "mpc"):
+        t0 = time.perf_counter()
+        make(name, env)  # binds and builds (env is reset): the law's regions on the first
+        print(f"  make({name!r}, env): {1e3 * (time.perf_counter() - t0):9.2f}")
+
+    print("\nper step on the paper scenario (ms):      p50       p99       max")
     for name in available("TruckRollover-v0"):
         steps = []
         for _ in range(args.repeats):
@@ -64,7 +78,10 @@ def main() -> None:
             steps.append(ep.trajectory["controller_time_s"] * 1e3)
         _row(name, np.concatenate(steps))
 
-    print("\nper solve, paper + held-out seeds (ms):   p50       p99       max")
+    print(
+        "\nper solve, paper + held-out seeds (ms):   p50       p99       max   "
+        "(wall; then thread CPU time p50 / p99 / max)"
+    )
     seeds = [(0, "paper")] + [(1000 + i, "random") for i in range(args.held_out)]
     variants = {
         "mpc (daqp, estimator)": lambda: make("mpc", "TruckRollover-v0"),
@@ -77,32 +94,27 @@ def main() -> None:
         "empc (scan, estimator)": lambda: _scan(make("empc", "TruckRollover-v0")),
     }
     for label, factory in variants.items():
-        t_all, steps_all, fallbacks, solves = [], [], 0, 0
+        t_all, c_all, steps_all, fallbacks, solves, misses = [], [], [], 0, 0, 0
         for seed, sc in seeds:
             ctrl = factory()
-            times = _timed(ctrl)
+            times, cpu = _timed(ctrl)
             rollout(gym.make("TruckRollover-v0", scenario=sc), ctrl, seed=seed)
             t_all += times
+            c_all += cpu
             if isinstance(ctrl, TruckEMPC):
                 fallbacks += ctrl.fallbacks
                 solves += len(ctrl.regions)
                 steps_all += ctrl.law.walk_steps
-        extra = ""
+                misses += ctrl.law.walk_misses
+        c = np.asarray(c_all) * 1e3
+        extra = f"cpu {np.percentile(c, 50):.4f} / {np.percentile(c, 99):.4f} / {c.max():.4f}"
         if solves:
             w = np.asarray(steps_all) if steps_all else np.zeros(1)
-            extra = (
-                f"fallbacks {fallbacks}/{solves}; walk facets crossed p50 {np.percentile(w, 50):.0f}"
-                f" p99 {np.percentile(w, 99):.0f} max {w.max():.0f}"
+            extra += (
+                f"; fallbacks {fallbacks}/{solves}; walk misses (scan) {misses}; facets crossed"
+                f" p50 {np.percentile(w, 50):.0f} p99 {np.percentile(w, 99):.0f} max {w.max():.0f}"
             )
         _row(label, np.asarray(t_all) * 1e3, extra)
-
-    print("\nbuilding controllers (ms)")
-    env = gym.make("TruckRollover-v0")
-    env.reset(seed=0)
-    for name in ("empc", "empc", "empc", "mpc"):
-        t0 = time.perf_counter()
-        make(name, env)
-        print(f"  make({name!r}, env): {1e3 * (time.perf_counter() - t0):9.2f}")
 
 
 def _scan(ctrl: TruckEMPC) -> TruckEMPC:

@@ -63,9 +63,18 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=50)
     ap.add_argument("--first", type=int, default=200)
     ap.add_argument("--policies", default=",".join(POLICIES))
+    ap.add_argument("--paper-only", action="store_true", help="only the paper-scenario offsets")
     args = ap.parse_args()
     pols = args.policies.split(",")
     seeds = range(args.first, args.first + args.seeds)
+    if args.paper_only:
+        args.seeds = 0
+    if args.seeds:
+        _tables(pols, seeds, args)
+    _paper(pols)
+
+
+def _tables(pols, seeds, args) -> None:
     table(
         pols,
         seeds,
@@ -78,13 +87,17 @@ def main() -> None:
         {"scenario": "random", "sensor_noise": 1.0},
         f"sensor_noise=1, randomized scenarios, seeds {args.first}-{args.first + 19}",
     )
+
+
+def _paper(pols) -> None:
     print("\npaper scenario: max |Y - 10| over the last 3 s (m)")
     for noise in (0.0, 1.0):
         for name in pols:
             env = gym.make("TruckRollover-v0", sensor_noise=noise)
             ep = rollout(env, _policy(name, env), seed=0, policy_name=name)
             tr = ep.trajectory
-            off = float(np.max(np.abs(tr["y"][tr["t"] >= 12.0] - 10.0)))
+            last = tr["t"] >= 12.0
+            off = float(np.max(np.abs(tr["y"][last] - 10.0))) if last.any() else float("nan")
             print(
                 f"  sensor_noise={noise:g} {name:12s} offset {off:8.4f}  failure {ep.metrics['failure']:.0f}"
                 f"  peak LTR {ep.metrics['ltr_peak']:.3f}  lift {np.max(tr['side_lifted']):.0f}"

@@ -51,3 +51,32 @@ def test_small_run_writes_table_csv_json_and_plot(tmp_path, capsys):
     )
     assert len((folder / "episodes.csv").read_text().splitlines()) == 1 + 2 * 3
     assert (folder / "paper.png").stat().st_size > 20_000
+
+
+def test_off_paper_scenario_set_is_its_own_rows(tmp_path, capsys):
+    """Issue 12: --param-randomization / --sensor-noise add a labelled randomized set."""
+    with pytest.raises(SystemExit) as e:
+        evaluate.main(["--param-randomization", "0.6"])
+    assert e.value.code == 2
+    rc = evaluate.main(
+        [
+            "--env",
+            "TruckRollover-v0",
+            "--policies",
+            "none",
+            "--seeds",
+            "1",
+            "--param-randomization",
+            "0.2",
+            "--sensor-noise",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--quiet",
+            "--no-plots",
+        ]
+    )
+    assert rc == 0
+    rows = json.loads((tmp_path / "TruckRollover-v0" / "summary.json").read_text())
+    scenarios = {r["scenario"] for r in rows}
+    assert scenarios == {"paper", "random", "random param_randomization=0.2,sensor_noise=1"}

@@ -134,3 +134,19 @@ def test_bad_sensor_noise_is_rejected(bad):
 def test_per_channel_sensor_noise_dict():
     env = gym.make("TruckRollover-v0", sensor_noise={"yaw_rate": 0.01})
     assert env.unwrapped.sensor_noise_std == {"yaw_rate": 0.01}
+
+
+def test_second_instance_reuses_the_design_but_not_the_state():
+    """Process caches (model, Kalman gain, condensed QP) are shared; solver and filter state
+    are not: two controllers stepped in lockstep on two identical envs act identically."""
+    envs = [gym.make("TruckRollover-v0") for _ in range(2)]
+    obs = [e.reset(seed=0)[0] for e in envs]
+    ctrls = [make("mpc", e) for e in envs]
+    a, b = ctrls
+    assert a.mpc is not b.mpc and a.mpc._H is b.mpc._H
+    assert a.kf is not b.kf and a.kf.L is b.kf.L
+    for _ in range(60):
+        acts = [c.predict(o)[0] for c, o in zip(ctrls, obs, strict=True)]
+        np.testing.assert_array_equal(acts[0], acts[1])
+        obs = [e.step(u)[0] for e, u in zip(envs, acts, strict=True)]
+    assert a.stats()["qp_n_solves"] == b.stats()["qp_n_solves"] == 30

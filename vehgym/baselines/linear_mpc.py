@@ -93,6 +93,7 @@ the limit costs ~30 us per solve when BLAS is multithreaded; a process that sets
 from __future__ import annotations
 
 import contextlib
+import copy
 import logging
 import math
 import time
@@ -1566,6 +1567,22 @@ class LinearMPC:
         return float(0.5 * z @ self._H @ z + f @ z + c0)
 
     # ------------------------------------------------------------------ bookkeeping
+    def fresh_copy(self) -> LinearMPC:
+        """A controller with the same condensed problem (shared, read-only matrices) and its own
+        solver and run-time state: what a second instance of the same design costs without
+        condensing again (no warm start, empty stats)."""
+        c = copy.copy(self)
+        cfg = self._cfg
+        if cfg.backend == "osqp":
+            c._backend = _OSQPBackend(self._H, self._A_gen, cfg)
+        else:
+            c._backend = _DAQPBackend(
+                self._H, self._A_gen, self._static_l.copy(), self._static_u.copy(), cfg
+            )
+        c._plan, c._plan_age, c._z_prev, c._warned = None, 0, None, False
+        c.reset_stats()
+        return c
+
     def reset(self) -> None:
         """Forget the warm start and the fallback plan (e.g. at an episode reset); keeps stats."""
         self._plan, self._plan_age, self._z_prev = None, 0, None

@@ -53,6 +53,7 @@ _VERSION = "1"
 # :meth:`ExplicitLaw.fresh` view.  Not cached on disk: the regions are ~3000x the active-set
 # file and rebuilding them is about as fast as reading them back.
 _LAW_CACHE: dict[tuple[str, str], tuple[ExplicitLaw, dict]] = {}
+_QP_CACHE: dict[tuple, tuple[AffineQP, str]] = {}
 
 
 def pack_theta(args: dict[str, np.ndarray]) -> np.ndarray:
@@ -223,6 +224,8 @@ class TruckEMPC(TruckMPC):
     scenario speed); a given design (its ``v_design`` set) uses its one law.
     """
 
+    lazy_qp = True  # the implicit QP only answers outside the regions
+
     def __init__(
         self,
         design: TruckMPCDesign | None = None,
@@ -255,8 +258,12 @@ class TruckEMPC(TruckMPC):
         v = v_design
         if v not in self._laws:
             path = self.law_path or law_path_for(v, self.design.estimator is not None)
-            qp = parametric_qp(self)
-            key = (str(path), law_key(qp))
+            qkey = (self.design, self._p, float(v))
+            if qkey not in _QP_CACHE:  # the affine mpQP: ~100 condensed QPs to recover it
+                qp_new = parametric_qp(self)
+                _QP_CACHE[qkey] = (qp_new, law_key(qp_new))
+            qp, lkey = _QP_CACHE[qkey]
+            key = (str(path), lkey)
             if key not in _LAW_CACHE:
                 stored = ExplicitLaw.load_active_sets(path, key[1])
                 if stored is None:

@@ -27,6 +27,7 @@ single rear wheel whose braking opposes the yaw rate, as T_b = 2|M_z| r_w / t_w.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, replace
 from typing import Any, Literal
@@ -138,25 +139,62 @@ class TruckMPCDesign:
 PAPER_DESIGN = TruckMPCDesign(estimator=None, y_ref_speed=None)
 
 
+# Designs built in this process, keyed by (design, nominal parameters, speed): the model, the
+# MPC configuration and the Kalman gain (a DARE) are computed once; instances get their own
+# filter state and their own condensed QP solver.
+_BUILD_CACHE: dict[tuple[Any, ...], tuple] = {}
+_MPC_PROTOTYPES: dict[int, tuple[tuple, LinearMPC]] = {}  # id(spec) -> (spec kept alive, MPC)
+
+
 class TruckMPC(Controller):
     """Implicit linear MPC with preview; ``design.braking`` selects ARS + DBC or ARS only."""
 
     env_ids = ("TruckRollover-v0",)
     needs_reset_env = True  # the prediction model is built at the scenario's speed
+    lazy_qp = False  # True: condense the QP only when a solve needs it (the explicit MPC)
 
     def __init__(self, design: TruckMPCDesign | None = None, name: str = "mpc") -> None:
         super().__init__()
         self.design = design or TruckMPCDesign()
         self.name = name
-        self.mpc: LinearMPC | None = None
+        self._mpc: LinearMPC | None = None
+        self._mpc_spec: tuple[LinearModel, MPCConfig] | None = None
         self.kf: SteadyStateKalman | None = None
         self._key: tuple[Any, ...] | None = None
+
+    @property
+    def mpc(self) -> LinearMPC | None:
+        """The implicit MPC, condensed on first use (an explicit MPC needs it only to fall back)."""
+        if self._mpc is None and self._mpc_spec is not None:
+            spec = self._mpc_spec
+            if id(spec) not in _MPC_PROTOTYPES:  # condense once per design in a process
+                _MPC_PROTOTYPES[id(spec)] = (spec, LinearMPC(*spec))
+            self._mpc = _MPC_PROTOTYPES[id(spec)][1].fresh_copy()
+        return self._mpc
+
+    @mpc.setter
+    def mpc(self, value: LinearMPC | None) -> None:
+        self._mpc = value
 
     # ------------------------------------------------------------------ set-up
     def _build(self, env) -> None:
         d = self.design
         p = env.model.nominal
         v = d.v_design or env.scenario.v0
+        key = (d, p, float(v))
+        if key not in _BUILD_CACHE:
+            model, cfg, kf, ltr, nu = self._design_model(d, p, v)
+            _BUILD_CACHE[key] = (model, cfg, kf, ltr, nu, (model, cfg))
+        _model, _cfg, kf, self._ltr_target, nu, self._mpc_spec = _BUILD_CACHE[key]
+        self._mpc = None
+        self.kf = copy.copy(kf) if kf is not None else None  # own estimate, shared gain
+        self._alpha_max = p.alpha_r_peak
+        self._p = p
+        self._nu = nu
+
+    @staticmethod
+    def _design_model(d: TruckMPCDesign, p: Any, v: float) -> tuple:
+        """(prediction model, MPC config, Kalman filter, LTR target gain, nu) of a design."""
         lin = linear_truck_model(p, v)
         nu = 3 if d.braking else 1
         B = lin.B[:, :nu].copy()
@@ -178,17 +216,18 @@ class TruckMPC(Controller):
         if d.estimator is not None and d.estimator.ltr_disturbance:
             Dd[1, 5] = 1.0  # output disturbance on LTR
         model = LinearModel(A=Ad, B=Bd, C=C, Bd=Bdd, Dd=Dd)
-        self.kf = None
+        kf = None
+        ltr_target = np.zeros(0)
         if d.estimator is not None:
             e = d.estimator
-            self._ltr_target = (
+            ltr_target = (
                 _ltr_target_gain(lin.A, B[:, 0], Bdist, C[1])
                 if e.ltr_target
                 else np.zeros(Bdist.shape[1])
             )
             nw = Bdd.shape[1] - 1
             Cy = np.vstack([np.eye(6), lin.C[1:2]]) if e.ltr_disturbance else np.eye(6)
-            self.kf = SteadyStateKalman(
+            kf = SteadyStateKalman(
                 Ad,
                 Bd,
                 Cy,
@@ -224,10 +263,7 @@ class TruckMPC(Controller):
             slack_l2=d.slack_l2,
             backend=d.backend,
         )
-        self.mpc = LinearMPC(model, cfg)
-        self._alpha_max = p.alpha_r_peak
-        self._p = p
-        self._nu = nu
+        return model, cfg, kf, ltr_target, nu
 
     def reset(self, env) -> None:
         super().reset(env)
@@ -235,11 +271,13 @@ class TruckMPC(Controller):
         if u.scenario is None:  # bound before the env's first reset: build at the next reset
             return
         key = (id(u.model.nominal), self.design.v_design or u.scenario.v0, u.dt)
-        if self.mpc is None or key != self._key:
+        if self._mpc_spec is None or key != self._key:
             self._build(u)
             self._key = key
-        else:
-            self.mpc.reset_stats()
+        elif self._mpc is not None:
+            self._mpc.reset_stats()
+        if not self.lazy_qp:
+            assert self.mpc is not None  # condense now, not inside the first solve
         self._u_prev = np.zeros(self._nu)
         self._i = u.obs_index
         every = self.design.Ts / u.dt
@@ -415,8 +453,8 @@ class TruckMPC(Controller):
 
     def stats(self) -> dict[str, float]:
         s = super().stats()
-        if self.mpc is not None:
-            for k, v in self.mpc.stats().items():
+        if self._mpc is not None:
+            for k, v in self._mpc.stats().items():
                 if isinstance(v, (int, float)):
                     s[f"qp_{k}"] = float(v)
         return s

@@ -147,6 +147,7 @@ PAPER_SCENARIOS: dict[str, tuple[tuple[str, str, dict], ...]] = {
         ("string-timegap", "string-timegap", {}),
         ("brake", "brake", {}),
         ("brake-timegap", "brake-timegap", {}),
+        ("brake-n6", "brake", {"n_vehicles": 6}),  # the shipped agent's size (N = 6)
     ),
 }
 

@@ -4,7 +4,7 @@ off) and each string controller's time per step.
 
     python benchmarks/bench_platoon.py [--steps 20000] [--repeats 3]
 
-Env rows: ``string`` (dt = 10 ms, 2 RK4 sub-steps per step) and ``random`` (dt = 50 ms, 5
+Env rows: ``string`` (dt = 10 ms, 1 RK4 sub-step per step) and ``random`` (dt = 50 ms, 5
 sub-steps) at N = 5 and 20 vehicles.  Controller rows: median and p99 of ``predict`` on the
 ``string`` scenario (N = 6) and the ``brake`` scenario (N = 10).  Not a test: numbers depend on
 the machine and its load.

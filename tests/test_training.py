@@ -144,6 +144,11 @@ def test_cli_help_and_errors(capsys):
         train_script.train(train_script.parse_args(["--env", "Nope-v0", "--algo", "ppo"]), [])
 
 
+# Where the zero action fails: Platoon-v0's paper scenario (the leader speeds up) is safe for
+# coasting followers, hard braking is not (N = 6, the shipped agent's observation size).
+SAFETY_SCENARIO = {"Platoon-v0": {"scenario": "brake", "n_vehicles": 6}}
+
+
 def _shipped():
     return [(env_id, name) for env_id in ENV_IDS for name in shipped_agents(env_id)]
 
@@ -157,7 +162,7 @@ def test_shipped_agent_runs_and_beats_zero_action_on_safety(env_id, name):
     policy = shipped_agents(env_id)[name]()
     meta = AGENTS_DIR / env_id / f"{name.removeprefix('sb3-')}.json"
     assert meta.exists(), f"{meta} (training record) missing"
-    env = gym.make(env_id, scenario="paper")
+    env = gym.make(env_id, **SAFETY_SCENARIO.get(env_id, {"scenario": "paper"}))
     try:
         agent = rollout(env, policy, seed=0, policy_name=name).metrics
         zero = rollout(env, ZeroController(), seed=0, policy_name="zero").metrics

@@ -684,3 +684,107 @@ def test_reset_and_stats_before_solving():
         mpc.config.Hp = 3  # type: ignore[misc]
     with pytest.raises(ValueError):
         dataclasses.replace(mpc.config, Hc=50)
+
+
+# ------------------------------------------------------------------ terminal cost and set
+def _terminal_reference(model, x0, u_prev, D, Hp, Q, QT, Ru, F, g, c, u_lim):
+    """Independent solve (SLSQP on forward simulation) of the terminal-cost / terminal-set
+    problem in input variables u[0..Hp-1] (Hc = Hp), hard terminal rows."""
+    nu = model.nu
+
+    def sim(u):
+        U = u.reshape(Hp, nu)
+        x = np.array(x0, float)
+        Y, X = [], []
+        for k in range(Hp):
+            x = model.A @ x + model.B @ U[k] + model.Bd @ D[k] + model.e
+            X.append(x.copy())
+            Y.append(model.C @ x + model.Dd @ D[k + 1])
+        return np.array(Y), np.array(X), U
+
+    def cost(u):
+        Y, _, U = sim(u)
+        J = sum(Y[k] @ Q @ Y[k] for k in range(Hp - 1)) + Y[-1] @ QT @ Y[-1]
+        return J + sum(U[k] @ Ru @ U[k] for k in range(Hp))
+
+    cons = [{"type": "ineq", "fun": lambda u: g - F @ (sim(u)[1][-1] - c)}]
+    res = scipy.optimize.minimize(
+        cost,
+        np.zeros(Hp * nu),
+        method="SLSQP",
+        constraints=cons,
+        bounds=[(-u_lim, u_lim)] * (Hp * nu),
+        options={"ftol": 1e-12, "maxiter": 1000},
+    )
+    # status 8 ("positive directional derivative") is SLSQP stalling at the optimum's precision
+    assert res.success or res.status == 8, res.message
+    return res.x.reshape(Hp, nu), sim(res.x)[1][-1]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_terminal_cost_and_terminal_set_match_independent_solve(backend):
+    rng = np.random.default_rng(5)
+    model = random_model(rng, nx=3, nu=1, ny=3, nd=1)
+    model = dataclasses.replace(model, C=np.eye(3), Dd=np.zeros((3, 1)))
+    Hp = 6
+    Q = np.diag([1.0, 0.5, 0.2])
+    QT = 5.0 * np.eye(3) + 0.3
+    Ru = np.array([[0.1]])
+    # a box terminal set around a per-solve centre, tight enough to be active
+    F = np.vstack([np.eye(3), -np.eye(3)])
+    g = np.full(6, 0.05)
+    cfg = MPCConfig(
+        Hp=Hp,
+        Hc=Hp,
+        Q=Q,
+        Q_terminal=QT,
+        R_du=[0.0],
+        R_u=Ru,
+        u_min=[-2.0],
+        u_max=[2.0],
+        terminal_F=F,
+        terminal_g=g,
+        backend=backend,
+        slack_l1=1e5,
+    )
+    mpc = LinearMPC(model, cfg)
+    x0, u_prev = np.array([0.8, -0.4, 0.3]), np.array([0.1])
+    D = np.vstack([0.2 * np.ones((Hp + 1, 1))])
+    c = np.array([0.1, 0.0, -0.05])
+    sol = mpc.solve(x0, u_prev, np.zeros((Hp, 3)), D, terminal_center=c)
+    U_ref, xN_ref = _terminal_reference(model, x0, u_prev, D, Hp, Q, QT, Ru, F, g, c, 2.0)
+    assert not sol.used_fallback and sol.terminal_slack <= 1e-9
+    assert np.allclose(sol.U, U_ref, atol=2e-5)
+    xN = mpc.terminal_state(x0, u_prev, sol.U, D)
+    assert np.all(F @ (xN - c) <= g + 1e-8)
+    assert np.any(np.abs(F @ (xN - c) - g) <= 1e-7)  # the terminal set is active
+    assert np.allclose(xN, xN_ref, atol=1e-4)
+    # an unreachable terminal set is softened, and its violation reported
+    far = mpc.solve(x0, u_prev, np.zeros((Hp, 3)), D, terminal_center=np.array([50.0, 0, 0]))
+    assert far.terminal_slack > 1.0 and not far.used_fallback
+
+
+def test_terminal_options_validation_and_default_bounds():
+    rng = np.random.default_rng(6)
+    model = random_model(rng, nx=3, nu=1, ny=3, nd=0, affine=False)
+    base = dict(Hp=5, Hc=5, Q=[1.0, 1.0, 1.0], R_du=[0.0])
+    with pytest.raises(ValueError, match="positive definite"):
+        LinearMPC(model, MPCConfig(**base))  # R_du = 0 needs a PD R_u
+    with pytest.raises(ValueError, match="together"):
+        MPCConfig(**base, R_u=[1.0], terminal_F=np.eye(3))
+    with pytest.raises(ValueError, match="terminal_F"):
+        LinearMPC(model, MPCConfig(**base, R_u=[1.0], terminal_F=np.eye(2), terminal_g=[1, 1]))
+    mpc = LinearMPC(
+        model,
+        MPCConfig(**base, R_u=[1.0], u_min=[-1.0], u_max=[1.0], y_min=[-1.0] * 3, y_max=[1.0] * 3),
+    )
+    with pytest.raises(ValueError, match="terminal_center"):
+        mpc.solve(np.zeros(3), [0.0], np.zeros((5, 3)), terminal_center=np.zeros(3))
+    # fixed per-step bounds given once equal the same bounds given per solve
+    ub = (np.full((5, 1), -0.3), np.full((5, 1), 0.2))
+    yb = (np.full((5, 3), -0.5), np.full((5, 3), 0.5))
+    x0 = np.array([0.4, -0.2, 0.1])
+    r = 0.3 * np.ones((5, 3))
+    per_solve = mpc.solve(x0, [0.0], r, u_bounds=ub, y_bounds=yb).U
+    mpc.set_default_bounds(u_bounds=ub, y_bounds=yb)
+    assert np.allclose(mpc.solve(x0, [0.0], r).U, per_solve, atol=1e-12)

@@ -111,3 +111,9 @@ def _load_builtin() -> None:
     from .platoon_string import register as _register_platoon_string
 
     _register_platoon_string()
+
+    # Platoon-v0 (issue 10): formation controllers of the flocking paper (Controllers II and I)
+    from .platoon_formation import make_flocking, make_flocking_stable
+
+    register_controller("Platoon-v0", "flocking", make_flocking)
+    register_controller("Platoon-v0", "flocking-stable", make_flocking_stable)

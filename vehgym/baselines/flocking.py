@@ -52,23 +52,27 @@ against the stability boundaries of spec §3:
 If the roll-out is inside, Λ_i is kept (step 3); otherwise problem (30) is solved (step 4) with
 SciPy's SLSQP from the current Λ_i, subject to the boundaries over the roll-out.  If (30) has
 no feasible point the Λ with the least violation is kept and the references are saturated to
-the boundaries (spec §4.3 "Gaps to fill").  The objective is J1 (Eq. 28) with P1 = 1/(T
-a_x,max)² (spec §4.3) and three choices the paper leaves open, each measured on Platoon-v0's
-formation scenario with the tracking MPC (CT = convergence time, criterion in
+the boundaries (spec §4.3 "Gaps to fill").  The objective is J1 (Eq. 28) with the spec's
+normalisation P1 = 1/(T a_x,max)², Q1 = 1/γ_max² and the sign-aware yaw target sgn(γ)·γ_max
+(spec §4.3, §8 item 6), plus two choices the paper leaves open, each measured on Platoon-v0's
+formation scenario with the tracking MPC (seed 0; CT = convergence time, criterion in
 :func:`formation_metrics`):
 
-1. **Q1 = 0** (``q1_weight``; Q1 is "not given", spec §5.2).  With the spec's suggestion
-   Q1 = 1/γ_max² and the sign-aware target sgn(γ)·γ_max (spec §8 item 6), J1 rewards yaw
-   rate for every vehicle: B and E, which need no lane change, were driven to 0.94 γ_max and the
-   string never settled laterally (0.85 m lateral error after 30 s).
-2. **A pull towards the most aggressive gains**, + κ Σ (Λ_j − 2)² with κ = 0.1
-   (``gain_pull``): Remark 3's intent ("push toward the most aggressive values that still
-   respect the boundaries") for the gains J1 does not see once Q1 = 0 (the lateral ones).
-3. **(30) is also solved every 20 steps (1 s) when the gains are inside** (``reoptimize``;
+1. **A pull towards the benchmark's gains**, + κ Σ (Λ_j − Λ_II,j)² with κ = 1 and Λ_II =
+   :data:`CONTROLLER_II_GAINS` (``gain_pull``, ``pull_target``): Remark 3's intent (gains "as
+   aggressive as possible" inside the boundaries) made concrete with Controller II's gains as
+   the aggressive reference, so Controller I is the benchmark changed only as far as the
+   boundaries require, and (30) has a unique, well-conditioned optimum (J1 alone is flat in
+   most gains).  Without it J1 drives the gains to corners: pulled towards the upper bound 2
+   (κ = 0.1, initial gains Λ_II) B and E, which need no lane change, were pushed to 0.94 γ_max and the string never
+   settled laterally (0.85 m lateral error after 30 s); the same with Q1 = 0 made the α-lattice
+   stiff and poorly damped (speeds between 17 and 29 m/s, CT 16.6 s).
+2. **(30) is also solved every 20 steps (1 s) when the gains are inside** (``reoptimize``;
    spec §1: the gains "are re-optimized online").  With the literal step-3 acceptance only, the
    gains cut at the start of a lane change (when a 3.75 m lateral error makes any p12 > 0.17
-   leave the yaw bound within the 4-step roll-out) never recover: a 30 s run ended with an
-   18 m spacing error.  ``reoptimize="violation"`` gives the literal Algorithm 1.
+   leave the yaw bound within the 4-step roll-out) never recover: a 30 s run ended with a
+   1.85 m lateral and 0.66 m spacing error (with Q1 = 0).  ``reoptimize="violation"`` gives
+   the literal Algorithm 1.
 
 The lateral gains are further constrained to a damping ratio p22 ≥ 2 ζ_lat √p12, ζ_lat = 0.7
 (the lateral polynomial s² + p22 s + p12 of spec §2.1): otherwise J1 is lowered by p22 → 0.01,
@@ -433,8 +437,9 @@ class FlockingPlanner:
         reoptimize: Controller I: solve (30) every ``reoptimize`` steps even when the gains
             are inside (int), every step (``"always"``) or only on a violation
             (``"violation"``, the literal Algorithm 1); see the module docstring.
-        q1_weight: Controller I: Q1 of J1 in units of 1/γ_max² (0 by default, module doc).
-        gain_pull: Controller I: κ of the pull κ Σ (Λ_j − 2)² added to J1.
+        q1_weight: Controller I: Q1 of J1 in units of 1/γ_max² (spec §4.3's normalisation).
+        gain_pull: Controller I: κ of the pull κ Σ (Λ_j − Λ_ref,j)² added to J1.
+        pull_target: Λ_ref (None: the upper bound 2 for every gain).
     """
 
     params: FlockingParams = field(default_factory=FlockingParams)
@@ -443,8 +448,9 @@ class FlockingPlanner:
     initial_gains: str = "random"
     seed: int | None = 0
     reoptimize: str | int = 20
-    q1_weight: float = 0.0
-    gain_pull: float = 0.1
+    q1_weight: float = 1.0
+    gain_pull: float = 1.0
+    pull_target: tuple[float, ...] | None = CONTROLLER_II_GAINS
 
     def __post_init__(self) -> None:
         if self.initial_gains not in ("random", "upper", "fixed"):
@@ -455,6 +461,11 @@ class FlockingPlanner:
         if g.shape != (6,) or np.any(g <= 0):
             raise ValueError(f"fixed_gains must be 6 positive numbers, got {self.fixed_gains}")
         self._cfg = _cfg_vector(self.params)
+        self._pull = (
+            np.full(6, GAIN_UPPER)
+            if self.pull_target is None
+            else np.asarray(self.pull_target, dtype=float)
+        )
         self._gains: np.ndarray | None = None
         self._pred: np.ndarray | None = None
         self.n_optimizations = 0
@@ -551,20 +562,42 @@ class FlockingPlanner:
             return cache[key]
 
         def fun(g: np.ndarray) -> float:
-            return self._j1(roll(g)) + self.gain_pull * float(np.sum((g - GAIN_UPPER) ** 2))
+            return self._j1(roll(g)) + self.gain_pull * float(np.sum((g - self._pull) ** 2))
 
         def cons(g: np.ndarray) -> np.ndarray:
             gc = np.clip(g, GAIN_LOWER, GAIN_UPPER)
             return np.append(self._margins(roll(g)), self._damping(gc))
+
+        grads: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+        def fd(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """One-sided differences of J and the margins from the same 6 roll-outs (inward
+            at the bounds), shared by the objective and constraint Jacobians."""
+            key = g.tobytes()
+            if key not in grads:
+                f0, c0 = fun(g), cons(g)
+                gf = np.empty(6)
+                gc = np.empty((c0.size, 6))
+                for j in range(6):
+                    h = 1e-6 * max(1.0, abs(g[j]))
+                    if g[j] + h > GAIN_UPPER:
+                        h = -h
+                    gp = g.copy()
+                    gp[j] += h
+                    gf[j] = (fun(gp) - f0) / h
+                    gc[:, j] = (cons(gp) - c0) / h
+                grads[key] = (gf, gc)
+            return grads[key]
 
         best, best_viol = lam0, _violation(cons(lam0))
         try:
             res = _minimize(
                 fun,
                 lam0,
+                jac=lambda g: fd(g)[0],
                 method="SLSQP",
                 bounds=bounds,
-                constraints=[{"type": "ineq", "fun": cons}],
+                constraints=[{"type": "ineq", "fun": cons, "jac": lambda g: fd(g)[1]}],
                 options={"maxiter": 50, "ftol": 1e-6},
             )
             cand = np.clip(res.x, GAIN_LOWER, GAIN_UPPER)

@@ -63,6 +63,8 @@ class FlockingFormationController(Controller):
 
     env_ids = (ENV_ID,)
     needs_reset_env = True
+    #: scenario kinds this design acts on (evaluate.py skips the others)
+    scenario_kinds = ("formation",)
 
     def __init__(
         self,
@@ -181,7 +183,8 @@ def make_flocking_stable() -> FlockingFormationController:
 
 @dataclass
 class FormationRollout:
-    """Arrays (T, n) on time t (T,) of one formation episode (true plant states, for scoring)."""
+    """Arrays (T, n) on time t (T,) of one formation episode (true plant states, for scoring;
+    Y relative to the target lane's centre)."""
 
     t: np.ndarray
     X: np.ndarray
@@ -223,7 +226,7 @@ def rollout_formation(env: Any, controller: Any, seed: int = 0) -> FormationRoll
     return FormationRollout(
         t=t,
         X=S[:, :, 0],
-        Y=S[:, :, 1],
+        Y=S[:, :, 1] - float(getattr(u.scenario, "target_lane_y", 0.0)),
         psi=S[:, :, 2],
         v=S[:, :, 3],
         yaw=S[:, :, 5],

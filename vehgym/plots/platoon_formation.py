@@ -158,3 +158,57 @@ def formation_figures(
     fig.savefig(paths["fig9"], dpi=110)
     plt.close(fig)
     return paths
+
+
+#: Table 2 of the paper (spec §7): CT s, AMSTE m/s, MVS m, DS
+PAPER_TABLE2: dict[str, dict[str, float | str]] = {
+    "flocking-stable": {"CT": 14.0, "AMSTE": 0.4, "MVS": 6.0, "DS": "stable"},
+    "flocking": {"CT": 12.0, "AMSTE": 2.0, "MVS": 5.5, "DS": "unstable"},
+}
+
+
+def paper_figures(out_dir: Path, seed: int = 0, scenario: str = "formation") -> dict[str, dict]:
+    """Run ``flocking-stable`` and ``flocking`` on Platoon-v0's formation scenario, write Figs.
+    6–9 into ``out_dir`` and return Table 2 (measured next to the paper's) per controller."""
+    import gymnasium as gym
+
+    import vehgym  # noqa: F401  (registers the env ids)
+
+    from ..baselines import make
+    from ..baselines.flocking import formation_metrics
+    from ..baselines.platoon_formation import rollout_formation
+
+    traces: dict[str, FormationTrace] = {}
+    table: dict[str, dict] = {}
+    labels = {
+        "flocking-stable": "Controller I (flocking-stable)",
+        "flocking": "Controller II (flocking)",
+    }
+    for name in ("flocking-stable", "flocking"):
+        env = gym.make("Platoon-v0", scenario=scenario)
+        env.reset(seed=seed)
+        ctrl = make(name, env)
+        r = rollout_formation(env, ctrl, seed=seed)
+        sc = env.unwrapped.scenario
+        lanes = tuple(float(y) - float(sc.target_lane_y) for y in sc.lane_centres)
+        env.close()
+        m = formation_metrics(r.t, r.X, r.Y, r.v, r.yaw, r.v_ref)
+        ratio = (np.abs(r.yaw) / yaw_rate_bound(r.v)).max(axis=0)
+        changers = tuple(int(i) for i in np.flatnonzero(np.abs(r.Y[0]) > 1.0))
+        traces[labels[name]] = FormationTrace(
+            r.t, r.X, r.Y, r.v, r.yaw, tuple("ABCDE"[: r.X.shape[1]]), changers, lanes, r.v_ref
+        )
+        st = r.controller_stats
+        table[name] = {
+            "CT_s": m["CT"],
+            "AMSTE_mps": m["AMSTE"],
+            "MVS_m": m["MVS"],
+            "DS": "stable" if m["yaw_ratio_max"] <= 1.0 else "unstable",
+            "yaw_ratio_max_per_vehicle": [float(x) for x in ratio],
+            "collision": bool(r.collided),
+            "controller_ms_p50": st.get("time_ms_p50", float("nan")),
+            "controller_ms_p99": st.get("time_ms_p99", float("nan")),
+            "paper": PAPER_TABLE2[name],
+        }
+    formation_figures(traces, out_dir)
+    return table

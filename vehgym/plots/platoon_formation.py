@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -189,7 +190,8 @@ def paper_figures(out_dir: Path, seed: int = 0, scenario: str = "formation") -> 
         env.reset(seed=seed)
         ctrl = make(name, env)
         r = rollout_formation(env, ctrl, seed=seed)
-        sc = env.unwrapped.scenario
+        base: Any = env.unwrapped  # the Platoon-v0 env (its scenario is not typed on gym.Env)
+        sc = base.scenario
         lanes = tuple(float(y) - float(sc.target_lane_y) for y in sc.lane_centres)
         env.close()
         m = formation_metrics(r.t, r.X, r.Y, r.v, r.yaw, r.v_ref)

@@ -22,7 +22,13 @@ import numpy as np
 
 from ..baselines.flocking import FlockingParams, yaw_rate_bound
 
-__all__ = ["FormationTrace", "formation_figures"]
+__all__ = [
+    "FormationTrace",
+    "formation_figures",
+    "contiguous_spacings",
+    "paper_figures",
+    "PAPER_TABLE2",
+]
 
 
 @dataclass

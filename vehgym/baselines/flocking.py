@@ -53,10 +53,15 @@ If the roll-out is inside, Λ_i is kept (step 3); otherwise problem (30) is solv
 SciPy's SLSQP from the current Λ_i, subject to the boundaries over the roll-out.  If (30) has
 no feasible point the Λ with the least violation is kept and the references are saturated to
 the boundaries (spec §4.3 "Gaps to fill").  The objective is J1 (Eq. 28) with the spec's
-normalisation P1 = 1/(T a_x,max)², Q1 = 1/γ_max² and the sign-aware yaw target sgn(γ)·γ_max
-(spec §4.3, §8 item 6), plus two choices the paper leaves open, each measured on Platoon-v0's
-formation scenario with the tracking MPC (seed 0; CT = convergence time, criterion in
-:func:`formation_metrics`):
+normalisation P1 = 1/(T a_x,max)², Q1 = 1/γ_max² (spec §4.3), plus three choices the paper
+leaves open, each measured on Platoon-v0's formation scenarios with the tracking MPC (CT =
+convergence time, criterion in :func:`formation_metrics`):
+
+0. **The yaw target points towards the target lane**: turn·γ_max with turn = −sgn(S_y − Y_lane)
+   while |S_y − Y_lane| ≥ ``lane_tol`` = 0.5 m, and the spec's sgn(γ)·γ_max (§8 item 6) on
+   the lane.  With sgn(γ) everywhere J1 rewards yaw in whatever direction the vehicle turns:
+   on ``formation-random`` seed 1 vehicle A, pushed outwards by B's repulsion, had its lateral
+   gain cut and left the road after 1.35 s.
 
 1. **A pull towards the benchmark's gains**, + κ Σ (Λ_j − Λ_II,j)² with κ = 1 and Λ_II =
    :data:`CONTROLLER_II_GAINS` (``gain_pull``, ``pull_target``): Remark 3's intent (gains "as
@@ -160,6 +165,7 @@ class FlockingParams:
     l_f: float = 1.4  # m [paper Table 1], for the wheel-lift bound (23)
     l_r: float = 1.6  # m [paper Table 1]
     h_g: float = 0.55  # CoG height, m [GUESS spec §5.1; non-binding]
+    lane_tol: float = 0.5  # m: |S_y − Y_lane| below which a vehicle counts as on its lane (J1)
     zeta_lat: float = 0.7  # Controller I: min damping ratio of s² + p22 s + p12 [GUESS, see doc]
 
     def __post_init__(self) -> None:
@@ -537,21 +543,29 @@ class FlockingPlanner:
         """Lateral damping margin p22 − 2 ζ_lat √p12 (≥ 0 inside; spec §2.1's polynomial)."""
         return float(g[5] - 2.0 * self.params.zeta_lat * math.sqrt(g[3]))
 
-    def _j1(self, roll: np.ndarray) -> float:
-        """J1 (Eq. 28) with P1 = 1/(T a_x,max)², Q1 = 1/γ_max² (spec §4.3), normalised."""
+    def _j1(self, roll: np.ndarray, turn: float = 0.0) -> float:
+        """J1 (Eq. 28) with P1 = 1/(T a_x,max)², Q1 = 1/γ_max² (spec §4.3), normalised.
+
+        ``turn``: sign of the turn towards the target lane (+1 left, −1 right, 0 on the lane);
+        the yaw target is turn·γ_max, or sgn(γ)·γ_max on the lane (spec §8 item 6, module doc).
+        """
         p = self.params
         gmax = p.yaw_coeff / np.maximum(roll[:, 0], 1.0)
         z1, w = roll[:, 2], roll[:, 1]
         # (v_k − V_k) / (T a_x,max) with V_k from Eq. (29): T(ζ1 − a_bound)/(T a_x,max)
         a_bound = np.where(z1 > 0, p.ax_max, p.ax_min)
         ev = (z1 - a_bound) / p.ax_max
-        ew = (w - np.where(w >= 0, gmax, -gmax)) / gmax  # sign-aware target (spec §8 item 6)
+        sign = np.full_like(w, turn) if turn != 0.0 else np.where(w >= 0, 1.0, -1.0)
+        ew = (w - sign * gmax) / gmax
         return float(np.sum(ev * ev) + self.q1_weight * np.sum(ew * ew))
 
     def _repair(
         self, i: int, x0: np.ndarray, So: np.ndarray, Wo: np.ndarray, lam0: np.ndarray
     ) -> tuple[np.ndarray, bool]:
         """Algorithm 1 step 4: solve (30) by SLSQP from ``lam0``; returns (Λ, feasible)."""
+        p = self.params
+        e_y = x0[1] + p.lam * math.sin(x0[2]) - p.y_lane  # S_y − Y_lane
+        turn = 0.0 if abs(e_y) < p.lane_tol else -math.copysign(1.0, e_y)
         bounds = [(GAIN_LOWER, GAIN_UPPER)] * 6
         cache: dict[bytes, np.ndarray] = {}
 
@@ -562,7 +576,7 @@ class FlockingPlanner:
             return cache[key]
 
         def fun(g: np.ndarray) -> float:
-            return self._j1(roll(g)) + self.gain_pull * float(np.sum((g - self._pull) ** 2))
+            return self._j1(roll(g), turn) + self.gain_pull * float(np.sum((g - self._pull) ** 2))
 
         def cons(g: np.ndarray) -> np.ndarray:
             gc = np.clip(g, GAIN_LOWER, GAIN_UPPER)

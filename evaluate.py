@@ -148,6 +148,8 @@ PAPER_SCENARIOS: dict[str, tuple[tuple[str, str, dict], ...]] = {
         ("brake", "brake", {}),
         ("brake-timegap", "brake-timegap", {}),
         ("brake-n6", "brake", {"n_vehicles": 6}),  # the shipped agent's size (N = 6)
+        # the formation paper's §6 (flocking controllers; formation figures below)
+        ("formation", "formation", {}),
     ),
 }
 
@@ -365,8 +367,11 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
             )
     (out / "summary.json").write_text(json.dumps(rows, indent=2))
     if not args.no_plots:
-        first = paper[0].scenario if paper else None
-        plot_paper(env_id, [ep for ep in paper if ep.scenario == first], out / "paper.png")
+        # the generic panels are laid out for the string scenarios (N = 6); the formation
+        # scenario has its own figures (below)
+        first = next((ep.scenario for ep in paper if ep.scenario != "formation"), None)
+        if first is not None:
+            plot_paper(env_id, [ep for ep in paper if ep.scenario == first], out / "paper.png")
         if env_id == "TruckRollover-v0" and {"mpc", "empc"} <= set(policies):
             from vehgym.plots.truck_empc import paper_figures
 
@@ -396,6 +401,20 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
 
             for name in string_figures(out):
                 print(f"Platoon-v0 figure: {out / name}")
+        if env_id == "Platoon-v0" and {"flocking", "flocking-stable"} <= set(policies):
+            # formation paper Figs. 6-9 and Table 2 (vehgym/plots/platoon_formation.py)
+            from vehgym.plots.platoon_formation import paper_figures as formation_figures
+
+            table = formation_figures(out / "formation")
+            (out / "formation_table2.json").write_text(json.dumps(table, indent=2))
+            for name, row in table.items():
+                paper_row = row["paper"]
+                print(
+                    f"formation {name}: CT {row['CT_s']:.2f} s (paper {paper_row['CT']:g}), "
+                    f"AMSTE {row['AMSTE_mps']:.2f} m/s (paper {paper_row['AMSTE']:g}), "
+                    f"MVS {row['MVS_m']:.2f} m (paper {paper_row['MVS']:g}), {row['DS']} "
+                    f"(paper {paper_row['DS']})"
+                )
     return rows
 
 

@@ -27,8 +27,8 @@ Gaps, explained:
   [GUESS]); ours were calibrated only to leave the yaw boundary for A, C and D.  The gap
   between the controllers (2.65 s here, ≈ 2 s in the paper) has the paper's sign.
 * **MVS_II (6.75 m) > MVS_I (6.47 m)** (the paper has 5.5 < 6): the initial layout (Fig. 5)
-  is lost; with the spec's placeholder the minimum spacing comes from E (27 m/s) closing on
-  D in the first seconds, which both controllers brake for alike.
+  is lost; with the spec's placeholder the minimum spacing comes from B (25 m/s) closing on
+  the front vehicle A (18 m/s) in the first 1.5 s, which both controllers brake for alike.
 * CT itself is not defined by the paper: the spec §7 [GUESS] criterion (spacing errors
   < 0.5 m, lane offsets < 0.2 m, speed errors < 0.3 m/s from then on) is used.
 """

@@ -59,6 +59,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--held-out", type=int, default=20)
+    ap.add_argument("--only", default="", help="run only the per-solve variants containing this")
     args = ap.parse_args()
 
     print("building controllers in a fresh process (ms)")
@@ -70,7 +71,7 @@ def main() -> None:
         print(f"  make({name!r}, env): {1e3 * (time.perf_counter() - t0):9.2f}")
 
     print("\nper step on the paper scenario (ms):      p50       p99       max")
-    for name in available("TruckRollover-v0"):
+    for name in available("TruckRollover-v0") if args.repeats else []:
         steps = []
         for _ in range(args.repeats):
             env = gym.make("TruckRollover-v0")
@@ -91,9 +92,14 @@ def main() -> None:
         ),
         "empc (walk, estimator)": lambda: make("empc", "TruckRollover-v0"),
         "empc (walk, no estimator)": lambda: make("empc-paper", "TruckRollover-v0"),
+        "empc (walk + scan on a miss, estimator)": lambda: _scan(
+            make("empc", "TruckRollover-v0"), miss_only=True
+        ),
         "empc (scan, estimator)": lambda: _scan(make("empc", "TruckRollover-v0")),
     }
     for label, factory in variants.items():
+        if args.only not in label:
+            continue
         t_all, c_all, steps_all, fallbacks, solves, misses = [], [], [], 0, 0, 0
         for seed, sc in seeds:
             ctrl = factory()
@@ -117,14 +123,18 @@ def main() -> None:
         _row(label, np.asarray(t_all) * 1e3, extra)
 
 
-def _scan(ctrl: TruckEMPC) -> TruckEMPC:
-    """``empc`` with the old scan point location (last region, neighbours, every region)."""
+def _scan(ctrl: TruckEMPC, miss_only: bool = False) -> TruckEMPC:
+    """``empc`` with the old scan point location (last region, neighbours, every region), or
+    (``miss_only``) the walk with the scan instead of the QP on a walk miss."""
     inner = ctrl.reset
 
     def reset(env):
         inner(env)
         if ctrl.law is not None:
-            ctrl.law.method = "scan"
+            if miss_only:
+                ctrl.law.on_miss = "scan"
+            else:
+                ctrl.law.method = "scan"
 
     ctrl.reset = reset
     return ctrl

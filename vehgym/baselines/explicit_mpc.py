@@ -336,6 +336,7 @@ class ExplicitLaw:
         self._nb_start[1:] = np.cumsum([len(r) for r in rows])
         self._nb_idx = np.array([j for r in rows for j in r], dtype=np.int64)
         self.method = "walk"
+        self.on_miss = "qp"
         self.max_walk = 16
         self.walk_steps: list[int] = []
         self.walk_misses = 0
@@ -415,6 +416,9 @@ class ExplicitLaw:
         (the parametric active-set path, as an online active-set QP solver's homotopy), at most
         ``max_walk`` steps; -1 when the path leaves the stored regions, the walk is too long or
         there is no anchor yet.  Its worst case is bounded by ``max_walk`` region tests.
+        On a walk miss ``on_miss = "qp"`` (default) answers -1, so the caller's implicit QP
+        answers and :meth:`anchor` s the next walk (worst case: ``max_walk`` region tests plus
+        one QP); ``"scan"`` scans instead.
         ``method = "scan"``: the previous region, its neighbours, then every region (unbounded
         worst case; kept for comparison).  Without an anchor (the first call, or after a miss
         until :meth:`anchor`) the scan runs once: at an episode's first step the parameter is
@@ -447,7 +451,12 @@ class ExplicitLaw:
                 return j
             self.walk_misses += 1
             # The path left the stored one-constraint / swap neighbours (a crossing that changes
-            # 3+ constraints at once): the scan below, starting at the region the walk reached.
+            # 3+ constraints at once).  on_miss "qp": answer -1, so the caller solves the QP
+            # (bounded: one hot-started DAQP solve) and re-anchors; "scan": the scan below,
+            # starting at the region the walk reached (exhaustive, unbounded).
+            if self.on_miss == "qp":
+                self._last, self._theta_last = -1, None
+                return -1
             self._last = int(reached)
         # No anchor (an episode's first step), a walk miss, or method "scan": the scan below.
         j = int(

@@ -287,7 +287,7 @@ class TruckEMPC(TruckMPC):
         du, j = self.law.evaluate(theta)
         self.regions.append(j)
         if j < 0:
-            self.fallbacks += 1
+            self.fallbacks += 1  # outside the stored regions, or a walk miss (law.walk_misses)
             u0 = super().solve_qp(args)
             # Anchor the next walk on the implicit solution's active set (z = [ΔU, slack]).
             sol = self.last_solution
@@ -303,6 +303,7 @@ class TruckEMPC(TruckMPC):
         n = len(self.regions)
         s["solves"] = float(n)
         s["fallbacks"] = float(self.fallbacks)
+        s["walk_misses"] = float(self.law.walk_misses) if self.law else 0.0
         s["coverage"] = float(1 - self.fallbacks / n) if n else float("nan")
         s["regions"] = float(self.law.n_regions) if self.law else 0.0
         return s

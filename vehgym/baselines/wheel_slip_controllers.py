@@ -115,7 +115,14 @@ class _SlipController(Controller):
             dF = m * h * float(obs[self._i_acc]) / (2.0 * l)
             self._F_z = np.maximum(self._F_z0 + np.array([-dF, dF]), 1.0)
             self._m_c = self._F_z / self._g
-        return u, lam, float(obs[self._i_tgt]), float(obs[self._i_drv]) * self._Tmax, T_b
+        return u, lam, self._slip_target(obs), float(obs[self._i_drv]) * self._Tmax, T_b
+
+    def _slip_target(self, obs):
+        """Slip set-point λ_d: the scenario's, from the observation (a float).
+
+        Surface-adaptive subclasses (:mod:`vehgym.baselines.wheel_slip_abs`) override this with
+        their per-wheel estimated-peak target (an array of length ``n_wheels``)."""
+        return float(obs[self._i_tgt])
 
     def _k(self, lam):
         return (1.0 - lam) / self._m_c + self._R_e**2 / self._I_w
@@ -150,10 +157,15 @@ class ExactCancellationController(_SlipController):
         super().__init__()
         self.gains = gains or CancellationGains()
 
+    def _mu_model(self, lam):
+        """Friction the law cancels: the nominal surface's μ_n(λ) (overridden by the ABS
+        variant with the estimated curve)."""
+        return bk.mu_signed(lam, self._surf)
+
     def act(self, obs):
         u, lam, lam_d, T_d, T_b = self._read(obs)
         e = lam_d - lam
-        mu_n = bk.mu_signed(lam, self._surf)
+        mu_n = self._mu_model(lam)
         T_c = (self._I_w * u / self._R_e) * (
             self._k(lam) * self._F_z * mu_n / u + self.gains.K_P * e
         )
@@ -320,6 +332,7 @@ class SlipMPCConfig:
     slip_tol: float = 0.01
     move_tol: float = 200.0
     slip_max: float = 0.3
+    slip_max_margin: float = 0.1  # the soft bound is max(slip_max, λ_d + slip_max_margin)
     disturbance_filter: float = 0.5  # weight of the newest one-step prediction error
     friction: str = "measured"  # "measured": μ = −accel/g, slope 0; "nominal": μ_n(λ0), μ_n'(λ0)
     backend: Literal["osqp", "daqp"] = "daqp"
@@ -374,15 +387,18 @@ class SlipMPCController(_SlipController):
         self._n_fallback = 0
         self._n_solves = 0
 
-    def _build(self, j, u, lam0, T0, delta, mu_meas):
+    def _friction(self, j, lam0, mu_meas):
+        """(μ(λ0), μ'(λ0)) of the prediction model for wheel ``j`` (see the class docstring;
+        the ABS variant overrides it with the estimated curve)."""
+        if self.config.friction == "measured":
+            return mu_meas, 0.0
+        return float(bk.mu_signed(lam0, self._surf)), float(bk.dmu_signed(lam0, self._surf))
+
+    def _build(self, j, u, lam0, T0, delta, mu_meas, lam_d=0.1):
         from .linear_mpc import LinearModel, LinearMPC, MPCConfig
 
         cfg = self.config
-        if cfg.friction == "measured":
-            mu0, dmu0 = mu_meas, 0.0
-        else:
-            mu0 = float(bk.mu_signed(lam0, self._surf))
-            dmu0 = float(bk.dmu_signed(lam0, self._surf))
+        mu0, dmu0 = self._friction(j, lam0, mu_meas)
         m_c, F_z, I_w = float(self._m_c[j]), float(self._F_z[j]), float(self._I_w[j])
         k0 = (1.0 - lam0) / m_c + self._R_e**2 / I_w
         a = -(F_z / u) * (k0 * dmu0 - mu0 / m_c)
@@ -407,7 +423,9 @@ class SlipMPCController(_SlipController):
             u_max=[self._Tmax],
             du_min=[-r],
             du_max=[r],
-            y_max=[cfg.slip_max],
+            # The lock-up guard sits at least slip_max_margin above the target (a target
+            # near a high peak, e.g. cobblestone's 0.40, would otherwise be cut off).
+            y_max=[max(cfg.slip_max, lam_d + cfg.slip_max_margin)],
             backend=cfg.backend,
             slack_l1=1e5,
             slack_l2=1e6,
@@ -422,13 +440,15 @@ class SlipMPCController(_SlipController):
         hi = min(T_d, self._Tmax)
         v = np.empty(self._nw)
         pred = np.empty(self._nw)
+        lam_ds = np.broadcast_to(np.asarray(lam_d, dtype=float), (self._nw,))
         for j in range(self._nw):
             lam0 = min(max(float(lam[j]), 0.0), 0.95)
-            mpc, model = self._build(j, u, lam0, float(T_b[j]), float(self._delta[j]), mu_meas)
-            x0 = np.array([float(lam[j]), float(T_b[j])])
-            sol = mpc.solve(
-                x0, [float(T_b[j])], np.full(self.config.Hp, lam_d), u_bounds=([0.0], [hi])
+            ld = float(lam_ds[j])
+            mpc, model = self._build(
+                j, u, lam0, float(T_b[j]), float(self._delta[j]), mu_meas, ld
             )
+            x0 = np.array([float(lam[j]), float(T_b[j])])
+            sol = mpc.solve(x0, [float(T_b[j])], np.full(self.config.Hp, ld), u_bounds=([0.0], [hi]))
             self._n_solves += 1
             self._n_fallback += int(sol.used_fallback)
             v[j] = float(sol.u0[0])
@@ -453,3 +473,6 @@ def register() -> None:
     register_controller(ENV_ID, "onoff-abs", OnOffABS)
     register_controller(ENV_ID, "pid", SlipPIDController)
     register_controller(ENV_ID, "mpc", SlipMPCController)
+    from .wheel_slip_abs import register as _register_abs  # surface-adaptive variants
+
+    _register_abs()

@@ -107,7 +107,7 @@ values are in ``wheel_speed_front``, ``slip_rear``, ``brake_torque_cmd_front``, 
 ``gym.make("WheelSlip-v0", scenario="emergency", surface=None, v0=None, target_slip=None,
 model="quarter-car", actuator="lagged", params=None, nominal_params=None,
 nominal_surface="dry-asphalt", dt=0.01, n_substeps=20, u_stop=2.0, slip_weight=0.01,
-slip_scale=0.1, distance_weight=0.1, render_mode=None)``
+slip_scale=0.1, distance_weight=0.1, accel_noise=0.0, render_mode=None)``
 
 * ``scenario``: ``"emergency"``, ``"paper"``, ``"mu-jump"``, ``"random"`` (redrawn at every reset
   from ``np_random``) or a :class:`~vehgym.envs.wheel_slip_scenarios.WheelSlipScenario`.
@@ -120,6 +120,10 @@ slip_scale=0.1, distance_weight=0.1, render_mode=None)``
 * ``params`` / ``nominal_params``: :class:`~vehgym.models.wheel_slip.QuarterCarParams` (half car:
   :class:`~vehgym.models.wheel_slip.HalfCarParams`) or a dict of overrides for the true plant /
   what controllers see (default: equal).
+* ``accel_noise``: standard deviation (m/s², ≥ 0, ≤ 5) of white Gaussian noise added to the
+  *observed* ``accel`` (an accelerometer's noise), drawn every step from ``np_random``; 0
+  (default) draws nothing, so the random stream and every trajectory are unchanged.
+  ``info["accel"]`` stays the true Δu/dt.
 * ``nominal_surface``: the road controllers may assume (``env.unwrapped.model.nominal_surface``);
   the true road comes from the scenario and is never exposed to controllers.
 
@@ -392,6 +396,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         slip_weight: float = 0.01,
         slip_scale: float = 0.1,
         distance_weight: float = 0.1,
+        accel_noise: float = 0.0,
         **unknown: Any,
     ) -> None:
         reject_unknown_kwargs(ENV_ID, unknown, _VALID_KWARGS)
@@ -410,6 +415,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         slip_weight = check_number(ENV_ID, "slip_weight", slip_weight, 0.0, 1e6)
         distance_weight = check_number(ENV_ID, "distance_weight", distance_weight, 0.0, 1e6)
         slip_scale = check_number(ENV_ID, "slip_scale", slip_scale, 0.0, 1.0, low_open=True)
+        accel_noise = check_number(ENV_ID, "accel_noise", accel_noise, 0.0, 5.0, unit="m/s^2")
         if isinstance(scenario, str):
             from .wheel_slip_scenarios import SCENARIOS
 
@@ -484,6 +490,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         self.slip_weight = float(slip_weight)
         self.slip_scale = float(slip_scale)
         self.distance_weight = float(distance_weight)
+        self.accel_noise = float(accel_noise)
         self.model = WheelSlipModel(
             nominal_p, true_p, nominal_surface_p, self.dt, self.n_substeps, model
         )
@@ -595,7 +602,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
             *self._prev_a,
             self._active_scenario().target_slip,
             self._drv / Tm,
-            self._accel,
+            self._accel_obs,
         ]
         obs = np.array(vals, dtype=np.float32)
         clipped = np.minimum(np.maximum(obs, self._obs_low), self._obs_high)
@@ -686,6 +693,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         self._prev_a = (-1.0,) * self.n_wheels
         self._cmd = (0.0,) * self.n_wheels
         self._accel = 0.0
+        self._accel_obs = 0.0
         self._drv = float(sc.driver_demand(0.0, self.torque_max))
         self._lock_time = 0.0
         self._clipped_total = 0
@@ -729,6 +737,9 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         self._x = x
         self._k += 1
         self._accel = (x[0] - x_old[0]) / self.dt
+        self._accel_obs = self._accel
+        if self.accel_noise > 0.0:  # accelerometer noise on the observation only
+            self._accel_obs += self.accel_noise * float(self.np_random.standard_normal())
         s_now = x[-1]
         while self._seg < len(self._switch) and s_now >= self._switch[self._seg]:
             self._seg += 1
@@ -805,6 +816,7 @@ _VALID_KWARGS = (
     "slip_weight",
     "slip_scale",
     "distance_weight",
+    "accel_noise",
 )
 
 

@@ -1,0 +1,280 @@
+"""Surface-adaptive ABS for ``WheelSlip-v0``: the thesis slip laws tracking an estimated peak.
+
+The thesis laws (:mod:`vehgym.baselines.wheel_slip_controllers`, spec §3) hold the fixed slip
+target λ_d = 0.1 (spec §4.3).  That is below the peak on dry and wet asphalt, beyond it on snow,
+and far below it on cobblestone (peak 0.40), where holding it stops longer than a locked wheel.
+The controllers here replace the fixed target by the **estimated peak slip** of the road under
+each wheel, identified online by :class:`~vehgym.baselines.friction_estimation.FrictionCurveEstimator`
+(multiple-model RLS on the Burckhardt curve, Tanelli et al. 2009) from what the observation
+gives; the slip law underneath is unchanged.
+
+| name | slip law (spec §3) | friction model of the law |
+|---|---|---|
+| ``abs-pid`` | speed-scheduled PI (``pid``) | none |
+| ``abs-adaptive`` | certainty-equivalence adaptive, Eqs. 3.3.1/3.3.5 (``adaptive``) | θ̂ = μ F_z adapted |
+| ``abs-mpc`` | linear slip MPC (``mpc``) | estimated μ̂(λ0), μ̂'(λ0) (instead of μ = −a/g, slope 0) |
+| ``abs-exact-cancellation`` | feedback linearisation, Eq. 3.2.2 | estimated curve μ̂(λ) (instead of the nominal surface) |
+| ``abs`` | alias of the best one on the emergency stops (``abs-exact-cancellation``) | |
+
+Friction samples (never the true road)
+--------------------------------------
+Every period the estimator gets one (slip, friction) pair, the slip being the mean of the last
+two observed slips (the measurement is a mean over the period):
+
+* quarter car: ``μ = −accel / g`` from the measured vehicle deceleration (exact for spec §2.2);
+* half car: per wheel from the wheel torque balance (spec Eq. 2.2.1),
+  ``μ_i = (T̄_b,i + I_w Δω_i/dt) / (R_e F_z,i)`` with the mean applied torque of the period, the
+  observed wheel speeds, and the nominal quasi-static load F_z,i at the measured acceleration
+  (Eq. 2.2.9): the vehicle deceleration alone cannot separate a front and a rear road.
+
+Target supervisor (safe fallback)
+---------------------------------
+Per wheel, every period (λ_d: the scenario's conservative target from the observation; λ̂*:
+the estimated peak; [λ_lo, λ_hi]: the slip range of the estimator's recent samples):
+
+* **confident** (the data bracket λ̂*, see the estimator): goal = ``peak_fraction`` · λ̂*;
+* **not confident**: if λ̂* > λ_d the goal steps from λ_d towards λ̂* but never further than
+  ``λ_hi (1 + explore_rel) + explore_abs`` (a trust region around the explored data, so the
+  slip only goes where the rising branch has been seen to keep rising); otherwise (λ̂* ≤ λ_d)
+  the goal stays λ_d.  So while not confident the target is never below the conservative
+  law's λ_d when the data say the friction still rises beyond it, i.e. the controller never
+  commands less deceleration than the thesis law would on the rising branch.
+* the target follows the goal at most ``target_rate`` per second and stays in
+  [``lam_floor``, ``lam_ceiling``].
+
+After a detected surface change the estimator drops its confidence and the target restarts
+from λ_d (re-identification, see the estimator's change detection).
+
+Exposing the estimate
+---------------------
+The env never reads controller internals.  Each controller keeps a per-step :attr:`trace`
+(``t``, ``peak_slip``, ``target``, ``confident`` per wheel, lists) and its ``stats()`` adds the
+final estimate, the number of detected changes and the time to the first confident estimate;
+``vehgym.plots.wheel_slip.figure_peak_estimates`` plots the trace against the true peak.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .friction_estimation import FrictionCurveEstimator, FrictionEstimatorConfig, mu_from_accel
+from .friction_estimation import mu_from_wheel_torque
+from .wheel_slip_controllers import (
+    AdaptiveSlipController,
+    ExactCancellationController,
+    SlipMPCController,
+    SlipPIDController,
+)
+
+__all__ = [
+    "ABSConfig",
+    "PeakSeekingABSMixin",
+    "ABSPIDController",
+    "ABSAdaptiveController",
+    "ABSMPCController",
+    "ABSExactCancellationController",
+    "register",
+]
+
+ENV_ID = "WheelSlip-v0"
+
+
+@dataclass(frozen=True)
+class ABSConfig:
+    """Target supervisor settings ([GUESS], tuned on the emergency stops)."""
+
+    peak_fraction: float = 1.0  # target = fraction · estimated peak once confident
+    explore_rel: float = 0.5  # trust region while not confident: λ_hi (1 + rel) + abs
+    explore_abs: float = 0.03
+    explore_down: float = 0.3  # beyond-peak data only: step to λ_lo (1 − down)
+    target_rate: float = 5.0  # 1/s, largest target slew
+    lam_floor: float = 0.02  # target range
+    lam_ceiling: float = 0.6
+    dither: float = 0.0  # relative square-wave dither on the target (0: off; see docstring)
+    dither_half_period: int = 4  # samples per half period of the dither
+    u_min: float = 3.0  # m/s: below this the estimator is frozen (slip is ill-conditioned)
+    measurement: str = "auto"  # "accel", "wheel-torque" or "auto" (accel: quarter car)
+    estimator: FrictionEstimatorConfig = field(default_factory=FrictionEstimatorConfig)
+
+    def __post_init__(self) -> None:
+        if self.measurement not in ("auto", "accel", "wheel-torque"):
+            raise ValueError(
+                f"ABSConfig.measurement must be 'auto', 'accel' or 'wheel-torque', got {self.measurement!r}"
+            )
+        if not 0.0 < self.peak_fraction <= 1.5:
+            raise ValueError(f"ABSConfig.peak_fraction must be in (0, 1.5], got {self.peak_fraction!r}")
+        if not 0.0 < self.lam_floor < self.lam_ceiling < 1.0:
+            raise ValueError("ABSConfig: need 0 < lam_floor < lam_ceiling < 1")
+
+
+class PeakSeekingABSMixin:
+    """Estimator + target supervisor in front of a slip law (see the module docstring).
+
+    Mixed in before a :class:`~vehgym.baselines.wheel_slip_controllers._SlipController`
+    subclass; overrides its ``_slip_target`` hook with the per-wheel estimated-peak target.
+    """
+
+    abs_config: ABSConfig
+
+    def __init__(self, abs_config: ABSConfig | None = None, **kw) -> None:
+        super().__init__(**kw)
+        self.abs_config = abs_config or ABSConfig()
+
+    def reset(self, env) -> None:
+        super().reset(env)
+        cfg = self.abs_config
+        e = self.env
+        sfx = getattr(e, "wheel_suffixes", ("",))
+        self._i_w = [e.obs_index["wheel_speed" + s] for s in sfx]
+        self.estimators = [FrictionCurveEstimator(cfg.estimator) for _ in range(self._nw)]
+        m = cfg.measurement
+        self._measure = ("accel" if self._nw == 1 else "wheel-torque") if m == "auto" else m
+        if self._measure == "accel" and self._nw != 1:
+            raise ValueError("ABSConfig.measurement='accel' needs the quarter car (one wheel)")
+        self._prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._lam_ref: np.ndarray | None = None
+        self._t = 0.0
+        self._t_conf = np.full(self._nw, np.nan)
+        self.trace: dict[str, list] = {"t": [], "peak_slip": [], "target": [], "confident": []}
+
+    # --------------------------------------------------------------- hooks of the slip laws
+    def _slip_target(self, obs):
+        if self._lam_ref is None:
+            return float(obs[self._i_tgt])
+        return self._lam_ref.copy()
+
+    # --------------------------------------------------------------- estimation and target
+    def _samples(self, o: np.ndarray, lam: np.ndarray, T: np.ndarray, w: np.ndarray):
+        """Friction sample per wheel for the period that just ended (see the module docstring)."""
+        if self._measure == "accel":
+            return np.array([mu_from_accel(o[self._i_acc], self._g)])
+        _lam0, T0, w0 = self._prev  # type: ignore[misc]
+        return np.array(
+            [
+                mu_from_wheel_torque(
+                    0.5 * (T[j] + T0[j]),
+                    (w[j] - w0[j]) / self._dt,
+                    self._I_w[j],
+                    self._R_e,
+                    self._F_z[j],
+                )
+                for j in range(self._nw)
+            ]
+        )
+
+    def _update(self, obs) -> None:
+        cfg = self.abs_config
+        o = np.asarray(obs, dtype=float)
+        self._read(o)  # refresh the nominal wheel loads at the measured acceleration
+        lam = o[self._i_slip].copy()
+        T = o[self._i_T] * self._Tmax
+        w = o[self._i_w].copy()
+        u = float(o[self._i_u])
+        lam_d = float(o[self._i_tgt])
+        if self._prev is not None and u > cfg.u_min:
+            mus = self._samples(o, lam, T, w)
+            lam_mid = 0.5 * (lam + self._prev[0])
+            for j, est in enumerate(self.estimators):
+                est.update(float(lam_mid[j]), float(mus[j]))
+        self._prev = (lam, T, w)
+        ref = np.full(self._nw, lam_d) if self._lam_ref is None else self._ref_base
+        new = np.empty(self._nw)
+        step = cfg.target_rate * self._dt
+        for j, est in enumerate(self.estimators):
+            peak = est.peak_slip
+            if est.confident:
+                goal = cfg.peak_fraction * peak
+                if np.isnan(self._t_conf[j]):
+                    self._t_conf[j] = self._t
+            elif est.n_samples == 0:
+                goal = lam_d
+            elif not est.rising_seen and est.explored[0] > cfg.lam_floor * 1.25:
+                # Only the flat part beyond a peak has been seen: step down below the data.
+                goal = est.explored[0] * (1.0 - cfg.explore_down)
+            elif not est.rising_seen:
+                goal = peak  # explored down to the floor: the peak is in the data
+            else:
+                # Rising branch seen: step up towards the estimated peak, within the trust region.
+                hi = est.explored[1]
+                goal = min(peak, max(lam_d, hi * (1.0 + cfg.explore_rel) + cfg.explore_abs))
+            goal = min(max(goal, cfg.lam_floor), cfg.lam_ceiling)
+            new[j] = ref[j] + min(max(goal - ref[j], -step), step)
+        self._ref_base = new
+        # Persistent excitation: a square-wave dither on the target keeps the local slope
+        # visible to the estimator, so a change to a road that is indistinguishable at the
+        # current slip (e.g. snow -> cobblestone at λ ≈ 0.03) is still re-identified.
+        k = int(round(self._t / self._dt))
+        sq = 1.0 if (k // cfg.dither_half_period) % 2 == 0 else -1.0
+        self._lam_ref = new * (1.0 + cfg.dither * sq)
+        tr = self.trace
+        tr["t"].append(self._t)
+        tr["peak_slip"].append([est.peak_slip for est in self.estimators])
+        tr["target"].append(new.tolist())
+        tr["confident"].append([est.confident for est in self.estimators])
+        self._t += self._dt
+
+    def act(self, obs):
+        self._update(obs)
+        return super().act(obs)  # type: ignore[misc]
+
+    def stats(self) -> dict[str, float]:
+        s = super().stats()  # type: ignore[misc]
+        for j, est in enumerate(getattr(self, "estimators", [])):
+            sfx = "" if self._nw == 1 else ("_front", "_rear")[j]
+            s["peak_slip_est" + sfx] = float(est.peak_slip)
+            s["friction_resets" + sfx] = float(est.resets)
+            s["time_to_confident_s" + sfx] = float(self._t_conf[j])
+        return s
+
+    # estimated friction of each wheel at its slip (for the laws that use a friction model)
+    def _mu_est(self, lam) -> np.ndarray:
+        lam = np.broadcast_to(np.asarray(lam, dtype=float), (self._nw,))
+        return np.array([float(est.mu(float(l))) for est, l in zip(self.estimators, lam, strict=True)])
+
+
+class ABSPIDController(PeakSeekingABSMixin, SlipPIDController):
+    """``pid`` (speed-scheduled PI) tracking the estimated peak slip."""
+
+    name = "abs-pid"
+
+
+class ABSAdaptiveController(PeakSeekingABSMixin, AdaptiveSlipController):
+    """``adaptive`` (spec Eqs. 3.3.1/3.3.5) tracking the estimated peak slip."""
+
+    name = "abs-adaptive"
+
+
+class ABSExactCancellationController(PeakSeekingABSMixin, ExactCancellationController):
+    """Exact cancellation (spec Eq. 3.2.2) with the *estimated* curve, tracking its peak."""
+
+    name = "abs-exact-cancellation"
+
+    def _mu_model(self, lam):
+        # The estimator's curve is for λ in [0, 1]; odd extension as the plant (spec §8.4).
+        lam = np.asarray(lam, dtype=float)
+        return np.sign(lam) * self._mu_est(np.minimum(np.abs(lam), 1.0))
+
+
+class ABSMPCController(PeakSeekingABSMixin, SlipMPCController):
+    """Slip MPC with the estimated curve's μ̂(λ0), μ̂'(λ0), tracking its peak."""
+
+    name = "abs-mpc"
+
+    def _friction(self, j, lam0, mu_meas):
+        est = self.estimators[j]
+        c1, c2, c3 = est.params
+        lam0 = min(max(lam0, 0.0), 1.0)
+        return float(est.mu(lam0)), float(c1 * c2 * np.exp(-c2 * lam0) - c3)
+
+
+def register() -> None:
+    """Register the ABS controllers for WheelSlip-v0."""
+    from . import register_controller
+
+    register_controller(ENV_ID, "abs-pid", ABSPIDController)
+    register_controller(ENV_ID, "abs-adaptive", ABSAdaptiveController)
+    register_controller(ENV_ID, "abs-mpc", ABSMPCController)
+    register_controller(ENV_ID, "abs-exact-cancellation", ABSExactCancellationController)
+    register_controller(ENV_ID, "abs", ABSExactCancellationController)

@@ -112,7 +112,7 @@ class FrictionEstimatorConfig:
     lam_max: float = 0.6
     n_min: int = 5  # samples since reset before the estimate may be confident
     confidence_rms: float = 0.05  # winning model's a-priori error RMS for confidence
-    bracket_margin: float = 0.2  # relative: data up to (1 − margin) λ* reach the peak
+    bracket_margin: float = 0.1  # relative: data up to (1 + margin) λ* pass the peak
     rising_drop: float = 0.03  # relative friction drop that counts as the rising branch
     cusum_drift: float = 3.0  # κ, in σ
     cusum_threshold: float = 25.0  # h, in σ
@@ -277,7 +277,7 @@ class FrictionCurveEstimator:
         hi = self.explored[1]
         if (
             self._n >= c.n_min
-            and hi >= peak * (1.0 - c.bracket_margin)
+            and (hi >= peak * (1.0 + c.bracket_margin) or peak >= c.lam_max)
             and self.rising_seen
             and self._rms <= c.confidence_rms
         ):

@@ -59,8 +59,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .friction_estimation import FrictionCurveEstimator, FrictionEstimatorConfig, mu_from_accel
-from .friction_estimation import mu_from_wheel_torque
+from .friction_estimation import (
+    FrictionCurveEstimator,
+    FrictionEstimatorConfig,
+    mu_from_accel,
+    mu_from_wheel_torque,
+)
 from .wheel_slip_controllers import (
     AdaptiveSlipController,
     ExactCancellationController,
@@ -88,6 +92,7 @@ class ABSConfig:
     peak_fraction: float = 1.0  # target = fraction · estimated peak once confident
     explore_rel: float = 0.5  # trust region while not confident: λ_hi (1 + rel) + abs
     explore_abs: float = 0.03
+    probe: float = 0.2  # while not confident, probe up to (1 + probe) λ̂* (data past the peak)
     explore_down: float = 0.3  # beyond-peak data only: step to λ_lo (1 − down)
     target_rate: float = 5.0  # 1/s, largest target slew
     lam_floor: float = 0.02  # target range
@@ -104,7 +109,9 @@ class ABSConfig:
                 f"ABSConfig.measurement must be 'auto', 'accel' or 'wheel-torque', got {self.measurement!r}"
             )
         if not 0.0 < self.peak_fraction <= 1.5:
-            raise ValueError(f"ABSConfig.peak_fraction must be in (0, 1.5], got {self.peak_fraction!r}")
+            raise ValueError(
+                f"ABSConfig.peak_fraction must be in (0, 1.5], got {self.peak_fraction!r}"
+            )
         if not 0.0 < self.lam_floor < self.lam_ceiling < 1.0:
             raise ValueError("ABSConfig: need 0 < lam_floor < lam_ceiling < 1")
 
@@ -198,7 +205,10 @@ class PeakSeekingABSMixin:
             else:
                 # Rising branch seen: step up towards the estimated peak, within the trust region.
                 hi = est.explored[1]
-                goal = min(peak, max(lam_d, hi * (1.0 + cfg.explore_rel) + cfg.explore_abs))
+                goal = min(
+                    peak * (1.0 + cfg.probe),
+                    max(lam_d, hi * (1.0 + cfg.explore_rel) + cfg.explore_abs),
+                )
             goal = min(max(goal, cfg.lam_floor), cfg.lam_ceiling)
             new[j] = ref[j] + min(max(goal - ref[j], -step), step)
         self._ref_base = new
@@ -231,7 +241,9 @@ class PeakSeekingABSMixin:
     # estimated friction of each wheel at its slip (for the laws that use a friction model)
     def _mu_est(self, lam) -> np.ndarray:
         lam = np.broadcast_to(np.asarray(lam, dtype=float), (self._nw,))
-        return np.array([float(est.mu(float(l))) for est, l in zip(self.estimators, lam, strict=True)])
+        return np.array(
+            [float(est.mu(float(l))) for est, l in zip(self.estimators, lam, strict=True)]
+        )
 
 
 class ABSPIDController(PeakSeekingABSMixin, SlipPIDController):

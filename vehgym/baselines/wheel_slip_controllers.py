@@ -444,11 +444,11 @@ class SlipMPCController(_SlipController):
         for j in range(self._nw):
             lam0 = min(max(float(lam[j]), 0.0), 0.95)
             ld = float(lam_ds[j])
-            mpc, model = self._build(
-                j, u, lam0, float(T_b[j]), float(self._delta[j]), mu_meas, ld
-            )
+            mpc, model = self._build(j, u, lam0, float(T_b[j]), float(self._delta[j]), mu_meas, ld)
             x0 = np.array([float(lam[j]), float(T_b[j])])
-            sol = mpc.solve(x0, [float(T_b[j])], np.full(self.config.Hp, ld), u_bounds=([0.0], [hi]))
+            sol = mpc.solve(
+                x0, [float(T_b[j])], np.full(self.config.Hp, ld), u_bounds=([0.0], [hi])
+            )
             self._n_solves += 1
             self._n_fallback += int(sol.used_fallback)
             v[j] = float(sol.u0[0])

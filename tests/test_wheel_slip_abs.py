@@ -1,0 +1,322 @@
+"""Surface-adaptive ABS (issue 13): friction-curve estimator and the ``abs-*`` controllers.
+
+Expected values come from outside the code under test: the Burckhardt closed forms and the
+Table 2.1 peaks of specs/wheel-slip.md §2.3, the plant's own right-hand side (for the friction
+measurements), the analytic ideal / locked-wheel stopping bounds the env reports, and the
+thesis laws' distances on the same stops.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import vehgym  # noqa: F401
+from vehgym import baselines
+from vehgym.baselines.friction_estimation import (
+    FrictionCurveEstimator,
+    burckhardt_peak,
+    mu_from_accel,
+    mu_from_wheel_torque,
+)
+from vehgym.envs.wheel_slip_scenarios import WheelSlipScenario, surface_params
+from vehgym.models import burckhardt as bk
+from vehgym.models import wheel_slip as wsm
+
+ENV_ID = "WheelSlip-v0"
+SURFACES = ("dry-asphalt", "wet-asphalt", "cobblestone", "snow")
+THESIS = ("exact-cancellation", "adaptive", "onoff-abs", "pid", "mpc")
+ADAPTIVE = ("abs-pid", "abs-adaptive", "abs-mpc", "abs-exact-cancellation")
+BEST = "abs"  # alias of abs-exact-cancellation
+SNOW_DRY = WheelSlipScenario(
+    name="snow-dry", surfaces=("snow", "dry-asphalt"), switch_distances=(30.0,)
+)
+
+
+def run(controller: str, seed: int = 0, **kw):
+    """One deterministic episode; returns (final info, controller, per-step surface index)."""
+    env = gym.make(ENV_ID, **kw)
+    ctrl = baselines.make(controller, env)
+    obs, info = env.reset(seed=seed)
+    ctrl.reset(env)
+    seg = [0]
+    done = False
+    while not done:
+        a, _ = ctrl.predict(obs)
+        obs, _, te, tr, info = env.step(a)
+        seg.append(int(info["surface_index"]))
+        done = te or tr
+    info = dict(info, terminated=te, scenario=env.unwrapped.scenario)
+    env.close()
+    return info, ctrl, np.array(seg[:-1])
+
+
+# ------------------------------------------------------------------------ estimator
+
+
+@pytest.mark.parametrize(
+    "name, peak",
+    [("dry_asphalt", 0.1700), ("wet_asphalt", 0.1307), ("cobblestone", 0.3995), ("snow", 0.0605)],
+)
+def test_burckhardt_peak_matches_spec_table(name, peak):
+    p = bk.SURFACES[name]
+    assert burckhardt_peak(p.c1, p.c2, p.c3) == pytest.approx(peak, abs=5e-4)  # spec §2.3
+
+
+def test_burckhardt_peak_edge_cases():
+    assert burckhardt_peak(1.0, 10.0, 0.0, 0.02, 0.6) == 0.6  # never decreases
+    assert burckhardt_peak(0.01, 10.0, 1.0, 0.02, 0.6) == 0.02  # never rises
+
+
+def test_friction_measurements_invert_the_plant():
+    """μ from the deceleration and from the wheel torque balance equal the plant's μ(λ)."""
+    p = wsm.QuarterCarParams(actuator=wsm.IDEAL_ACTUATOR)
+    surf = bk.COBBLESTONE
+    u, lam, T = 15.0, 0.2, 400.0
+    x = np.array([u, u * (1 - lam) / p.R_e, T, 0.0])
+    du, dw = wsm.quarter_car_deriv(x, T, p, surf)[:2]
+    mu_true = float(bk.mu(lam, surf))
+    assert mu_from_accel(du, p.g) == pytest.approx(mu_true, rel=1e-12)
+    assert mu_from_wheel_torque(T, dw, p.I_w, p.R_e, p.F_z) == pytest.approx(mu_true, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", list(bk.SURFACES))
+def test_estimator_identifies_each_surface_from_a_slip_sweep(name):
+    """Noise-free samples over λ ∈ [0, 0.6]: the estimated peak reaches 99 % of μ_max."""
+    surf = bk.SURFACES[name]
+    est = FrictionCurveEstimator()
+    for lam in np.linspace(0.0, 0.6, 61):
+        est.update(lam, float(bk.mu(lam, surf)))
+    assert est.confident
+    assert float(bk.mu(est.peak_slip, surf)) >= 0.99 * surf.mu_max
+    assert est.peak_slip == pytest.approx(surf.lambda_star, abs=0.025)
+
+
+def test_estimator_not_confident_from_the_rising_branch_alone():
+    """Cobblestone seen only up to λ = 0.1 (its peak is 0.40): no confident estimate."""
+    est = FrictionCurveEstimator()
+    for lam in np.linspace(0.0, 0.1, 30):
+        est.update(lam, float(bk.mu(lam, bk.COBBLESTONE)))
+    assert not est.confident
+    assert est.rising_seen
+
+
+def test_estimator_detects_a_change_and_reidentifies():
+    """Dry sweep, then snow sweeps: a reset is detected and the snow peak is found."""
+    est = FrictionCurveEstimator()
+    for lam in np.linspace(0.0, 0.4, 40):
+        est.update(lam, float(bk.mu(lam, bk.DRY_ASPHALT)))
+    assert est.confident and est.resets == 0
+    for lam in np.concatenate([np.linspace(0.3, 0.01, 30), np.linspace(0.01, 0.2, 30)]):
+        est.update(lam, float(bk.mu(lam, bk.SNOW)))
+    assert est.resets >= 1
+    assert est.confident
+    assert float(bk.mu(est.peak_slip, bk.SNOW)) >= 0.99 * bk.SNOW.mu_max
+
+
+# ------------------------------------------------------------------------ emergency stops
+
+
+@pytest.fixture(scope="module")
+def stops():
+    """Every controller on every surface and on mu-jump (emergency stop, 20 m/s, lagged)."""
+    out = {}
+    for c in ("open-loop", *THESIS, *ADAPTIVE):
+        for s in SURFACES:
+            out[c, s] = run(c, surface=s)[0]
+        out[c, "mu-jump"] = run(c, scenario="mu-jump")[0]
+    return out
+
+
+@pytest.mark.parametrize("surface", ["dry-asphalt", "wet-asphalt", "snow"])
+def test_best_adaptive_within_5_percent_of_ideal(stops, surface):
+    assert stops["abs-exact-cancellation", surface]["distance_ratio"] <= 1.05
+
+
+def test_best_adaptive_within_10_percent_on_mu_jump(stops):
+    assert stops["abs-exact-cancellation", "mu-jump"]["distance_ratio"] <= 1.10
+
+
+def _oracle_cobblestone(n_full: int | None) -> float:
+    """Known-surface bound: full torque for ``n_full`` periods (None: none), then exact
+    cancellation with the *true* surface and its true peak as target (the env's nominal
+    surface and target_slip kwargs; no controller here estimates anything)."""
+    s = "cobblestone"
+    env = gym.make(ENV_ID, surface=s, nominal_surface=s, target_slip=surface_params(s).lambda_star)
+    ctrl = baselines.make("exact-cancellation", env)
+    obs, _ = env.reset(seed=0)
+    ctrl.reset(env)
+    k, done = 0, False
+    while not done:
+        a, _ = ctrl.predict(obs)
+        if n_full is not None and k < n_full:
+            a = np.ones(1, np.float32)
+        obs, _, te, tr, info = env.step(a)
+        done, k = te or tr, k + 1
+    return info["distance_ratio"]
+
+
+def test_cobblestone_five_percent_is_out_of_reach_for_this_actuator(stops):
+    """On cobblestone even the known-surface law misses 1.05: slip must build up to 0.40
+    through a 15 kN m/s, 20 ms actuator (README).  The adaptive ABS is within 1 % of that
+    bound and far from the thesis laws' 1.40-1.81."""
+    bound = min(_oracle_cobblestone(n) for n in (None, 8, 9, 10, 11))
+    assert bound > 1.05
+    best = min(stops[c, "cobblestone"]["distance_ratio"] for c in ADAPTIVE)
+    assert best <= 1.06
+    assert best <= bound * 1.01
+
+
+@pytest.mark.parametrize("case", [*SURFACES, "mu-jump"])
+def test_no_adaptive_controller_stops_longer_than_a_locked_wheel(stops, case):
+    for c in ADAPTIVE:
+        info = stops[c, case]
+        assert info["terminated"] and info["lock_time"] == 0.0
+        assert info["stopping_distance"] < info["locked_distance"], c
+        assert info["stopping_distance"] < stops["open-loop", case]["stopping_distance"], c
+
+
+@pytest.mark.parametrize("case", [*SURFACES, "mu-jump"])
+def test_adaptive_never_worse_than_its_thesis_law(stops, case):
+    """The fallback's promise, end to end: each abs-* variant stops no longer than the
+    fixed-target law it wraps.  Exception (measured, README): abs-pid on mu-jump stops 0.9 %
+    longer than pid (the PI law tracks the moving target with overshoot after each change)."""
+    for c in ("pid", "adaptive", "mpc", "exact-cancellation"):
+        if (c, case) == ("pid", "mu-jump"):
+            ratio = (
+                stops["abs-pid", case]["stopping_distance"]
+                / stops["pid", case]["stopping_distance"]
+            )
+            assert ratio <= 1.02
+            continue
+        assert (
+            stops["abs-" + c, case]["stopping_distance"] <= stops[c, case]["stopping_distance"]
+        ), c
+
+
+def test_thesis_laws_exceed_the_locked_wheel_only_on_cobblestone(stops):
+    """Documented limitation of the thesis's fixed λ_d = 0.1 (issue 13): longer than a
+    locked wheel on cobblestone (peak 0.40), shorter everywhere else."""
+    for c in ("adaptive", "onoff-abs", "pid", "mpc"):
+        info = stops[c, "cobblestone"]
+        assert info["stopping_distance"] > info["locked_distance"], c
+    for c in THESIS:
+        for case in ("dry-asphalt", "wet-asphalt", "snow", "mu-jump"):
+            info = stops[c, case]
+            assert info["stopping_distance"] < info["locked_distance"], (c, case)
+
+
+# ------------------------------------------------------------------------ surface change
+
+
+def _convergence_times(info, ctrl, seg) -> list[float]:
+    """Seconds after each surface change until the estimated peak slip gets ≥ 99 % of the new
+    road's peak friction and keeps it while on that road."""
+    sc = info["scenario"]
+    peak = np.array(ctrl.trace["peak_slip"])[:, 0]
+    out = []
+    for i in range(1, len(sc.surfaces)):
+        surf = surface_params(sc.surfaces[i])
+        idx = np.flatnonzero(seg == i)
+        ok = bk.mu(peak[idx], surf) >= 0.99 * surf.mu_max
+        bad = np.flatnonzero(~ok)
+        k = 0 if bad.size == 0 else int(bad[-1]) + 1
+        out.append(k * 0.01 if k < idx.size else math.inf)
+    return out
+
+
+def test_estimate_converges_after_mu_jump():
+    """Measured 0.02 s (dry → wet) and 0.26 s (wet → snow); bound with 2x+ margin."""
+    info, ctrl, seg = run(BEST, scenario="mu-jump")
+    t_wet, t_snow = _convergence_times(info, ctrl, seg)
+    assert t_wet <= 0.1
+    assert t_snow <= 0.6
+    assert ctrl.stats()["friction_resets"] >= 2
+
+
+def test_estimate_converges_after_snow_to_dry():
+    """Measured 0.17 s; bound 0.4 s."""
+    info, ctrl, seg = run(BEST, scenario=SNOW_DRY)
+    (t_dry,) = _convergence_times(info, ctrl, seg)
+    assert t_dry <= 0.4
+    assert info["stopping_distance"] < info["locked_distance"]
+
+
+# ------------------------------------------------------------------------ noise, family, half car
+
+
+@pytest.mark.parametrize("case", [*SURFACES, "mu-jump"])
+def test_within_10_percent_with_accelerometer_noise(case):
+    """0.3 m/s² white noise on the observed deceleration (env kwarg accel_noise, seeded)."""
+    kw = {"surface": case} if case in SURFACES else {"scenario": case}
+    for seed in (0, 1):
+        info = run(BEST, seed=seed, accel_noise=0.3, **kw)[0]
+        assert info["distance_ratio"] <= 1.10, seed
+
+
+def test_random_family_no_failures_and_better_than_thesis_laws():
+    """20 held-out seeds (1000-1019): no lock, every episode stops, mean ratio below each
+    thesis law's (measured: abs 1.14, thesis 1.19-1.30)."""
+    seeds = range(1000, 1020)
+
+    def ratios(c):
+        out = []
+        for s in seeds:
+            info = run(c, seed=s, scenario="random")[0]
+            assert info["terminated"] and info["lock_time"] == 0.0, (c, s)
+            out.append(info["distance_ratio"])
+        return np.mean(out)
+
+    mean_abs = ratios(BEST)
+    for c in ("exact-cancellation", "adaptive", "pid", "onoff-abs"):
+        assert mean_abs < ratios(c), c
+
+
+@pytest.mark.parametrize("surface", SURFACES)
+def test_half_car_adaptive_beats_locked_and_thesis(surface):
+    info = run(BEST, surface=surface, model="half-car")[0]
+    ref = run("exact-cancellation", surface=surface, model="half-car")[0]
+    assert info["terminated"] and info["lock_time"] == 0.0
+    assert info["stopping_distance"] < info["locked_distance"]
+    assert info["stopping_distance"] <= ref["stopping_distance"]
+    assert info["distance_ratio"] <= 1.07
+
+
+# ------------------------------------------------------------------------ contracts
+
+
+def test_abs_ignores_the_nominal_surface_and_exposes_its_trace():
+    """The estimate comes from the observation only: the assumed road changes nothing."""
+    a, ca, _ = run(BEST, surface="wet-asphalt")
+    b, cb, _ = run(BEST, surface="wet-asphalt", nominal_surface="snow")
+    assert a["stopping_distance"] == b["stopping_distance"]
+    assert ca.trace["peak_slip"] == cb.trace["peak_slip"]
+    n = len(ca.trace["t"])
+    assert n == ca.stats()["calls"] and len(ca.trace["target"]) == n
+    assert ca.stats()["peak_slip_est"] == pytest.approx(0.1307, rel=0.15)
+
+
+def test_accel_noise_kwarg():
+    with pytest.raises(ValueError, match="accel_noise"):
+        gym.make(ENV_ID, accel_noise=-0.1)
+    with pytest.raises(ValueError, match="accel_noise"):
+        gym.make(ENV_ID, accel_noise=float("nan"))
+    i_acc = vehgym.envs.wheel_slip.OBS_INDEX["accel"]
+
+    def obs_run(noise, seed):
+        env = gym.make(ENV_ID, accel_noise=noise)
+        obs, _ = env.reset(seed=seed)
+        out = []
+        for _ in range(20):
+            obs, _, _, _, info = env.step(np.array([0.0], np.float32))
+            out.append((obs[i_acc], info["accel"]))
+        return np.array(out)
+
+    clean, noisy, again = obs_run(0.0, 3), obs_run(0.5, 3), obs_run(0.5, 3)
+    np.testing.assert_array_equal(noisy, again)  # seeded
+    np.testing.assert_allclose(noisy[:, 1], clean[:, 1])  # info keeps the true value
+    d = noisy[:, 0] - clean[:, 0]
+    assert 0.2 < np.std(d) < 1.0 and np.all(clean[:, 0] == clean[:, 1].astype(np.float32))

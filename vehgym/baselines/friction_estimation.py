@@ -186,7 +186,7 @@ class FrictionCurveEstimator:
     @property
     def peak_mu(self) -> float:
         """Estimated friction at the estimated peak slip."""
-        return self.mu(self.peak_slip)
+        return float(self.mu(self.peak_slip))
 
     def mu(self, lam) -> float | np.ndarray:
         """Estimated friction μ̂(λ) of the winning model (vectorized in ``lam``)."""

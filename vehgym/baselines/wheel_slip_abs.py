@@ -70,6 +70,7 @@ from .wheel_slip_controllers import (
     ExactCancellationController,
     SlipMPCController,
     SlipPIDController,
+    _SlipController,
 )
 
 __all__ = [
@@ -116,7 +117,7 @@ class ABSConfig:
             raise ValueError("ABSConfig: need 0 < lam_floor < lam_ceiling < 1")
 
 
-class PeakSeekingABSMixin:
+class PeakSeekingABSMixin(_SlipController):
     """Estimator + target supervisor in front of a slip law (see the module docstring).
 
     Mixed in before a :class:`~vehgym.baselines.wheel_slip_controllers._SlipController`
@@ -142,6 +143,7 @@ class PeakSeekingABSMixin:
             raise ValueError("ABSConfig.measurement='accel' needs the quarter car (one wheel)")
         self._prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._lam_ref: np.ndarray | None = None
+        self._ref_base: np.ndarray = np.zeros(self._nw)
         self._t = 0.0
         self._t_conf = np.full(self._nw, np.nan)
         self.trace: dict[str, list] = {"t": [], "peak_slip": [], "target": [], "confident": []}
@@ -157,7 +159,8 @@ class PeakSeekingABSMixin:
         """Friction sample per wheel for the period that just ended (see the module docstring)."""
         if self._measure == "accel":
             return np.array([mu_from_accel(o[self._i_acc], self._g)])
-        _lam0, T0, w0 = self._prev  # type: ignore[misc]
+        assert self._prev is not None
+        _lam0, T0, w0 = self._prev
         return np.array(
             [
                 mu_from_wheel_torque(
@@ -227,10 +230,10 @@ class PeakSeekingABSMixin:
 
     def act(self, obs):
         self._update(obs)
-        return super().act(obs)  # type: ignore[misc]
+        return super().act(obs)
 
     def stats(self) -> dict[str, float]:
-        s = super().stats()  # type: ignore[misc]
+        s = super().stats()
         for j, est in enumerate(getattr(self, "estimators", [])):
             sfx = "" if self._nw == 1 else ("_front", "_rear")[j]
             s["peak_slip_est" + sfx] = float(est.peak_slip)

@@ -390,6 +390,12 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
             figure_friction_curves(out / "fig2_3_friction.png")
             eq = figure_equilibria(out / "fig2_4_equilibria.png")
             print("slip equilibria at 600 N m: " + ", ".join(f"{v:.3f}" for v in eq.values()))
+            abs_names = [p for p in ("abs", *policies) if p.startswith("abs") and p in policies]
+            if abs_names:  # surface-adaptive ABS: estimated vs true peak slip per road
+                from vehgym.plots.wheel_slip import figure_peak_estimates
+
+                pk = figure_peak_estimates(out / "peak_estimates.png", abs_names[0])
+                (out / "peak_estimates.json").write_text(json.dumps(pk, indent=2))
         if env_id == "LateralTracking-v0":
             from vehgym.plots.lateral import paper_figures as lateral_figures
 

@@ -117,6 +117,7 @@ class FrictionEstimatorConfig:
     cusum_drift: float = 3.0  # κ, in σ
     cusum_threshold: float = 25.0  # h, in σ
     window: int = 40  # samples kept for the explored slip range
+    latch_confidence: bool = True  # False: re-checked every sample (periodic re-probing)
 
     def __post_init__(self) -> None:
         if len(self.c2_grid) < 1 or any(not (c > 0 and math.isfinite(c)) for c in self.c2_grid):
@@ -271,8 +272,9 @@ class FrictionCurveEstimator:
 
     def _update_confidence(self, lam: float) -> None:
         c = self.config
-        if self.confident:
+        if self.confident and c.latch_confidence:
             return
+        self.confident = False
         peak = self.peak_slip
         hi = self.explored[1]
         if (

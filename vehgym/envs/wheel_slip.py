@@ -50,7 +50,7 @@ actions are clipped and counted in ``info["action_clipped"]``; NaN/inf raise ``V
 | prev_torque_cmd | - | [-1, 1] | previous action (normalized command) |
 | target_slip | - | [0, 1] | slip set-point λ_d of the scenario |
 | driver_torque | - | [0, 1] | driver demand T_bD(t) / T_max (1 = full authority) |
-| accel | m/s² | [-30, 10] | measured vehicle acceleration over the last period, Δu/dt |
+| accel | m/s² | [-30, 10] | measured vehicle acceleration over the last period, Δu/dt (+ noise with ``accel_noise``) |
 
 Half car (``HALF_CAR_OBS_NAMES``): speed, then wheel_speed_front, wheel_speed_rear, slip_front,
 slip_rear, brake_torque_front, brake_torque_rear, prev_torque_cmd_front, prev_torque_cmd_rear,
@@ -131,7 +131,10 @@ slip_scale=0.1, distance_weight=0.1, accel_noise=0.0, render_mode=None)``
 
 ``vehgym.baselines.available("WheelSlip-v0")``: ``open-loop`` (the driver's demand, locks),
 ``exact-cancellation`` (spec Eq. 3.2.2), ``adaptive`` (Eqs. 3.3.1/3.3.5), ``onoff-abs``,
-``pid`` and ``mpc`` (:mod:`vehgym.baselines.wheel_slip_controllers`).  Stopping distances per
+``pid`` and ``mpc`` (:mod:`vehgym.baselines.wheel_slip_controllers`), and their
+surface-adaptive variants ``abs-pid``, ``abs-adaptive``, ``abs-mpc``,
+``abs-exact-cancellation`` (= ``abs``), which estimate the road's peak slip online from the
+observation (:mod:`vehgym.baselines.wheel_slip_abs`).  Stopping distances per
 surface against both bounds: ``python benchmarks/wheel_slip_stopping_table.py``.  On dry asphalt
 from 20 m/s the best reference controllers stop within 8-9 % of the ideal bound (holding
 λ_d = 0.1 instead of the peak 0.17 costs 5.4 %, the torque ramp about 3 %).  On cobblestone the

@@ -19,13 +19,16 @@ Two extra pieces make the estimate usable for control:
 * **Bracketing / confidence.**  A peak extrapolated from data that all lie on one side of it
   (e.g. only the rising branch seen during brake application) is a guess: the slope-only data
   of the rising branch cannot tell c3, and on a flat road (cobblestone) λ* moves by 0.15 per
-  factor e in c3.  The estimate is called *confident* once, since the last reset, the data
-  have bracketed the estimated peak (there were samples within ``bracket_margin`` below *and*
-  above it, or the estimated peak lies inside the explored slip range), at least ``n_min``
-  samples have been used and the winning model's a-priori error RMS is below
-  ``confidence_rms``.  Confidence is latched until the next reset.  A controller uses the
-  explored range (:attr:`FrictionCurveEstimator.explored`) to step towards an unbracketed peak
-  (see :mod:`vehgym.baselines.wheel_slip_abs`).
+  factor e in c3.  The estimate is called *confident* once, since the last reset, (i) the
+  recent data show the rising branch (:attr:`FrictionCurveEstimator.rising_seen`: the fitted
+  friction at the lowest recent slip is ``rising_drop`` = 3 % below the fitted peak), (ii) they
+  reach ``bracket_margin`` = 10 % *past* the estimated peak (or the peak sits at ``lam_max``),
+  (iii) at least ``n_min`` samples have been used and (iv) the winning model's a-priori error
+  RMS is below ``confidence_rms``.  Confidence is latched until the next reset
+  (``latch_confidence=False`` re-checks it every sample: periodic re-probing, measured to cost
+  0.3-1 % of stopping distance, off by default).  A controller uses the explored range
+  (:attr:`FrictionCurveEstimator.explored`) and ``rising_seen`` to decide where to probe (see
+  :mod:`vehgym.baselines.wheel_slip_abs`).
 * **Change detection.**  A one-sided CUSUM on the normalised a-priori error of the winning
   model (``g ← max(0, g + |e|/σ − κ)``, alarm at ``g > h``) detects a surface change; the
   estimator then resets every covariance to ``p0`` (keeping θ as the prior), clears the

@@ -32,15 +32,24 @@ Target supervisor (safe fallback)
 Per wheel, every period (λ_d: the scenario's conservative target from the observation; λ̂*:
 the estimated peak; [λ_lo, λ_hi]: the slip range of the estimator's recent samples):
 
-* **confident** (the data bracket λ̂*, see the estimator): goal = ``peak_fraction`` · λ̂*;
-* **not confident**: if λ̂* > λ_d the goal steps from λ_d towards λ̂* but never further than
-  ``λ_hi (1 + explore_rel) + explore_abs`` (a trust region around the explored data, so the
-  slip only goes where the rising branch has been seen to keep rising); otherwise (λ̂* ≤ λ_d)
-  the goal stays λ_d.  So while not confident the target is never below the conservative
-  law's λ_d when the data say the friction still rises beyond it, i.e. the controller never
-  commands less deceleration than the thesis law would on the rising branch.
+* no sample yet: goal = λ_d;
+* **confident** (rising branch seen and data past λ̂*, see the estimator):
+  goal = ``peak_fraction`` · λ̂* (1.0: the peak itself);
+* **not confident, rising branch seen**: the goal steps up from λ_d towards the estimate,
+  ``min((1 + probe) λ̂*, max(λ_d, λ_hi (1 + explore_rel) + explore_abs))``: a trust region
+  around the explored data, so the slip only goes where the rising branch has been seen to keep
+  rising, and a probe 20 % past the estimated peak so that the data can show it;
+* **not confident, only the flat part beyond a peak seen** (after a change to a
+  lower-friction road the slip jumps past the new peak): the goal steps *down*,
+  ``λ_lo (1 − explore_down)``, until the rising branch appears (or the floor is reached);
 * the target follows the goal at most ``target_rate`` per second and stays in
-  [``lam_floor``, ``lam_ceiling``].
+  [``lam_floor``, ``lam_ceiling``]; an optional square-wave ``dither`` (relative, default 0)
+  adds persistent excitation.
+
+So while not confident the target is never below the conservative law's λ_d where the data say
+the friction still rises beyond it, and never jumps to an extrapolated peak; end to end every
+``abs-*`` variant stops no longer than the fixed-target law it wraps on the four surfaces
+(tests/test_wheel_slip_abs.py).
 
 After a detected surface change the estimator drops its confidence and the target restarts
 from λ_d (re-identification, see the estimator's change detection).

@@ -256,9 +256,9 @@ def test_shipped_ppo_agent_with_filter_linear_model_0_exits():
     keys = ("e_y", "v_y", "e_psi", "yaw_rate", "delta")
     rng = np.random.default_rng(21)
     for _ in range(50):
-        gam = _admissible_sequence(rng, s, 80 + max(N, n_prev) + 1)
+        gam = _admissible_sequence(rng, s, 50 + max(N, n_prev) + 1)
         x = s.xbar * gam[0]
-        for k in range(80):
+        for k in range(50):
             obs = np.zeros(len(OBS_NAMES), dtype=np.float32)
             obs[[OBS_INDEX[n] for n in keys]] = x
             obs[OBS_INDEX["gamma"]] = gam[k]

@@ -227,3 +227,34 @@ def test_nonlinear_plant_50_held_out_rate_bounded_roads_no_violation():
         total_infeasible += st["infeasible_steps"]
     assert total_viol == 0
     assert total_infeasible == 0
+
+
+def test_empty_tube_set_falls_back_to_the_linear_design_then_raises(monkeypatch, caplog):
+    """Where the tube leaves no terminal set (e.g. 25 m/s, bench_lateral_controllers.py) the
+    registered mpc keeps the linear-model design and says so; with no set at all it raises."""
+    import dataclasses as dc
+
+    import gymnasium as gym
+
+    import vehgym.baselines.lateral_mpc as lm
+    from vehgym.baselines import make
+
+    real = lm.get_sets
+
+    def tube_empty(p, c, v, dt, design):
+        s = real(p, c, v, dt, design)
+        return dc.replace(s, empty=True) if design.tube else s
+
+    env = gym.make("LateralTracking-v0")
+    env.reset(seed=0)
+    monkeypatch.setattr(lm, "get_sets", tube_empty)
+    with caplog.at_level("WARNING"):
+        ctrl = make("mpc", env)
+    assert "falling back to the linear-model design" in caplog.text
+    obs, _ = env.reset(seed=0)
+    ctrl.reset(env)
+    ctrl.predict(obs)
+    assert ctrl.stats()["guarantee_tube"] == 0.0
+    monkeypatch.setattr(lm, "get_sets", lambda *a: dc.replace(real(*a), empty=True))
+    with pytest.raises(ValueError, match="no robust terminal set"):
+        make("mpc", env)

@@ -23,7 +23,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import time
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -32,7 +34,14 @@ import numpy as np
 from .explicit_mpc import AffineQP, ExplicitLaw, active_set_of, affine_qp, solve_exact
 from .truck_mpc import PAPER_DESIGN, TruckMPC, TruckMPCDesign
 
-__all__ = ["TruckEMPC", "build_law", "DATA_DIR", "EMPC_DESIGN", "EMPC_PAPER_DESIGN"]
+__all__ = [
+    "TruckEMPC",
+    "SpeedBandWarning",
+    "build_law",
+    "DATA_DIR",
+    "EMPC_DESIGN",
+    "EMPC_PAPER_DESIGN",
+]
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 SPEED_BANDS = (12.0, 13.5, 15.0, 16.5, 18.0)
@@ -217,14 +226,30 @@ def build_law(
     return law, meta
 
 
+class SpeedBandWarning(UserWarning):
+    """The scenario's speed lies outside every stored explicit law's band (empc falls back)."""
+
+
 class TruckEMPC(TruckMPC):
     """Explicit MPC: point location + affine map; implicit QP fallback outside the regions.
 
     With ``design=None`` the law is chosen per episode from :data:`SPEED_BANDS` (nearest to the
     scenario speed); a given design (its ``v_design`` set) uses its one law.
+
+    Speed band: each law was built on closed-loop data within ``BAND_HALF_WIDTH`` (0.75 m/s) of
+    its design speed, so it is valid for scenario speeds within that of a stored law.  Outside
+    (e.g. a 25 m/s scenario) the scheduled controller (``design=None``, the registered ``empc``)
+    **warns** (:class:`SpeedBandWarning`) **and runs the implicit MPC of the scenario's true
+    speed** for the whole episode: ``stats()["out_of_band"]`` is 1 and every solve counts as a
+    fallback.  A controller given one design keeps its law there (it warns; uncovered steps fall
+    back one by one, counted).  A stored law whose QP differs from this design's (other nominal
+    parameters, ``dt`` or design) is refused with a ``ValueError`` that says how to build one.
     """
 
     lazy_qp = True  # the implicit QP only answers outside the regions
+    #: Scenario speeds within this of a law's design speed use that law, m/s (the build's
+    #: closed-loop scenarios span ±0.75 m/s around each design speed, _collect_thetas).
+    BAND_HALF_WIDTH = 0.75
 
     def __init__(
         self,
@@ -238,23 +263,57 @@ class TruckEMPC(TruckMPC):
         super().__init__(design or EMPC_DESIGN, name=name)
         self.scheduled = (design is None and law_path is None) if scheduled is None else scheduled
         self.law_path = law_path
+        self._fixed_v = self.design.v_design
         self.law: ExplicitLaw | None = None
         self._laws: dict[float, tuple[ExplicitLaw, dict]] = {}
         self.regions: list[int] = []
         self.fallbacks = 0
+        self.out_of_band = False
+
+    def _law_speed(self, v0: float) -> float | None:
+        """Design speed of the law valid at scenario speed ``v0`` (None: outside every band)."""
+        speeds = SPEED_BANDS if self.scheduled else (self._fixed_v,)
+        v = min(speeds, key=lambda b: abs(b - v0) if b is not None else math.inf)
+        assert v is not None
+        return v if abs(v - v0) <= self.BAND_HALF_WIDTH + 1e-9 else None
 
     def reset(self, env) -> None:
         u = env.unwrapped
-        if self.scheduled and u.scenario is not None:
-            v = min(SPEED_BANDS, key=lambda b: abs(b - u.scenario.v0))
-            if v != self.design.v_design:
-                self.design = dataclasses.replace(self.design, v_design=v)
+        if u.scenario is not None:
+            v_law = self._law_speed(float(u.scenario.v0))
+            outside = v_law is None
+            # A scheduled controller (the registered empc) falls back to the implicit MPC of
+            # the true speed; an explicitly chosen single law keeps running (its uncovered
+            # steps fall back one by one), with the same warning.
+            self.out_of_band = outside and self.scheduled
+            if outside:
+                speeds = SPEED_BANDS if self.scheduled else (self._fixed_v,)
+                what = (
+                    "running the implicit MPC at the true speed for this episode (counted in "
+                    "stats()['out_of_band'] and ['fallbacks'])"
+                    if self.scheduled
+                    else "the chosen law may not cover it (uncovered steps fall back, counted)"
+                )
+                warnings.warn(
+                    f"{self.name}: scenario speed {u.scenario.v0:g} m/s is outside the explicit "
+                    f"laws' speed bands ({', '.join(f'{b:g}' for b in speeds)} m/s "
+                    f"± {self.BAND_HALF_WIDTH:g}); {what}",
+                    SpeedBandWarning,
+                    stacklevel=2,
+                )
+                if not self.scheduled:
+                    v_law = self._fixed_v
+            if v_law != self.design.v_design:
+                # None: TruckMPC builds its model at the scenario's speed (the implicit MPC).
+                self.design = dataclasses.replace(self.design, v_design=v_law)
                 self.law = None
         super().reset(env)
-        if self.env.scenario is None:
+        self.regions = []
+        self.fallbacks = 0
+        if self.env.scenario is None or self.out_of_band:
             return
         v_design = self.design.v_design
-        assert v_design is not None  # __init__ and the schedule above always fix it
+        assert v_design is not None  # in band: the schedule above fixed it
         v = v_design
         if v not in self._laws:
             path = self.law_path or law_path_for(v, self.design.estimator is not None)
@@ -267,10 +326,8 @@ class TruckEMPC(TruckMPC):
             if key not in _LAW_CACHE:
                 stored = ExplicitLaw.load_active_sets(path, key[1])
                 if stored is None:
-                    raise FileNotFoundError(
-                        f"no explicit law for this design in {path}; build it with "
-                        "`python -m vehgym.baselines.truck_empc build`"
-                    )
+                    self._raise_no_law(path, key[1], v)
+                assert stored is not None
                 sets, counts, meta = stored
                 _LAW_CACHE[key] = (ExplicitLaw(qp, sets, counts, n_out=self._nu), meta)
             self._laws[v] = _LAW_CACHE[key]
@@ -278,10 +335,30 @@ class TruckEMPC(TruckMPC):
             self.law = self._laws[v][0]
         self.meta = self._laws[v][1]
         self.law = self.law.fresh()  # a new episode: no anchor for the walk
-        self.regions = []
-        self.fallbacks = 0
+
+    def _raise_no_law(self, path: Path, key: str, v: float) -> None:
+        paper = " --paper" if self.design.estimator is None else ""
+        if not path.exists():
+            raise FileNotFoundError(
+                f"{self.name}: no stored explicit law at {path}; build it with "
+                f"`python -m vehgym.baselines.truck_empc build --speeds {v:g}{paper}`"
+            )
+        import json
+
+        stored_key = json.loads(path.read_text()).get("key")
+        raise ValueError(
+            f"{self.name}: the stored law {path.name} was built for another design (QP "
+            f"fingerprint {stored_key} != {key}): the env's nominal_params, dt or the MPC design "
+            "differ from the defaults it was built with.  Build a law for this design with "
+            "vehgym.baselines.truck_empc.build_law(design, env_kwargs={...the env's kwargs...}, "
+            "path=...) and use TruckEMPC(design, law_path=path), or use the implicit 'mpc'"
+        )
 
     def solve_qp(self, args: dict[str, np.ndarray]) -> np.ndarray:
+        if self.out_of_band:
+            self.regions.append(-1)
+            self.fallbacks += 1
+            return super().solve_qp(args)
         theta = pack_theta(args)
         assert self.law is not None, "reset(env) loads the law"
         du, j = self.law.evaluate(theta)
@@ -305,7 +382,8 @@ class TruckEMPC(TruckMPC):
         s["fallbacks"] = float(self.fallbacks)
         s["walk_misses"] = float(self.law.walk_misses) if self.law else 0.0
         s["coverage"] = float(1 - self.fallbacks / n) if n else float("nan")
-        s["regions"] = float(self.law.n_regions) if self.law else 0.0
+        s["regions"] = float(self.law.n_regions) if self.law and not self.out_of_band else 0.0
+        s["out_of_band"] = float(self.out_of_band)
         return s
 
 

@@ -148,6 +148,7 @@ thesis's λ_d = 0.1 lies far below the peak (0.40): holding it stops longer than
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import Any
 
 import gymnasium as gym
@@ -520,6 +521,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         self._accel = 0.0
         self._drv = 0.0
         self._done = False
+        self._history: deque = deque(maxlen=2000)  # render history, recorded in step
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -702,6 +704,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         self._clipped_total = 0
         self._last_cost = 0.0
         obs = self._obs()
+        self._record_history()
         if self.render_mode == "human":
             self.render()
         return obs, self._info()
@@ -770,6 +773,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
             info["stopping_distance"] = dist
             info["stopping_time"] = float((self._k - 1 + frac) * self.dt)
             info["distance_ratio"] = dist / self._ideal
+        self._record_history()
         if self.render_mode == "human":
             self.render()
         return obs, float(-cost), terminated, truncated, info
@@ -780,25 +784,41 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         return WheelSlipRenderer(render_fps=self.metadata["render_fps"])
 
     def _draw(self, renderer) -> np.ndarray:
-        j = int(np.argmax(self._lam))  # draw the wheel closest to locking
-        sc = self._active_scenario()
+        # Every wheel is drawn (half car: front and rear gauges side by side).
         return renderer.render_frame(
             t=self.time,
             speed=float(self._x[0]),
-            wheel_speed_linear=float(self._wheel_speeds()[j] * self._R_e),
-            slip=float(self._lam[j]),
-            target_slip=float(sc.target_slip),
-            torque=float(self._torques()[j]),
-            torque_cmd=float(self._cmd[j]),
+            wheel_speed_linear=[float(w * self._R_e) for w in self._wheel_speeds()],
+            slip=[float(x) for x in self._lam],
+            target_slip=float(self._active_scenario().target_slip),
+            torque=[float(T) for T in self._torques()],
+            torque_cmd=[float(c) for c in self._cmd],
             driver_torque=float(self._drv),
             torque_max=self.torque_max,
-            v0=float(sc.v0),
+            v0=float(self._active_scenario().v0),
             distance=float(self._x[-1]),
-            surfaces=sc.surfaces,
-            switch_distances=sc.switch_distances,
+            surfaces=self._active_scenario().surfaces,
+            switch_distances=self._active_scenario().switch_distances,
             surface_index=self._seg,
             ideal_distance=self._ideal,
             locked_distance=self._locked,
+            history=self._history,
+        )
+
+    def _record_history(self) -> None:
+        """(t, λ_d, mean T_b / T_max, λ per wheel) for the render's history panel, every step."""
+        if self.render_mode is None:
+            return
+        if self._k == 0:
+            self._history.clear()
+        Ts = self._torques()
+        self._history.append(
+            (
+                self.time,
+                float(self._active_scenario().target_slip),
+                float(sum(Ts)) / (self.torque_max * len(Ts)),
+                *(float(x) for x in self._lam),
+            )
         )
 
 

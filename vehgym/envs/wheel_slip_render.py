@@ -111,6 +111,19 @@ class WheelSlipRenderer:
         self._text(label, (rect.centerx, rect.bottom + 3), _DIM, self._small, "midtop")
         self._text(value_text, (rect.centerx, rect.top - 3), _TEXT, self._small, "midbottom")
 
+    def _bars(self, x, top, bw, gh, fracs, colours, label, values, markers=()):
+        """One gauge per wheel side by side (quarter car: one bar), group label below."""
+        n = len(fracs)
+        w = bw if n == 1 else max(4, (bw * 3) // 4)
+        gap = int(4 * self._k)
+        for j in range(n):
+            rect = self._pg.Rect(x + j * (w + gap), top, w, gh)
+            lab = label if n == 1 else ("F", "R")[j] if j < 2 else str(j)
+            self._vbar(rect, fracs[j], colours[j], lab, values[j], markers[j] if markers else ())
+        if n > 1:
+            cx = x + (n * w + (n - 1) * gap) // 2
+            self._text(label, (cx, top + gh + int(14 * self._k)), _DIM, self._small, "midtop")
+
     def render_frame(
         self,
         *,
@@ -130,20 +143,37 @@ class WheelSlipRenderer:
         surface_index,
         ideal_distance,
         locked_distance,
+        history=None,
     ) -> np.ndarray:
-        """Draw one frame; returns an ``(height, width, 3)`` ``uint8`` RGB array."""
+        """Draw one frame; returns an ``(height, width, 3)`` ``uint8`` RGB array.
+
+        ``history``: (t, target, T_b/T_max, slip per wheel...) samples recorded by the env at
+        every step; without it the history panel shows the frames rendered so far.
+
+        ``wheel_speed_linear``, ``slip``, ``torque`` and ``torque_cmd`` are a number (quarter
+        car) or one value per wheel (half car: front, rear); every wheel gets its own gauges.
+        """
         pg = self._pg
         surf = self._surface
         W, H, k = self.width, self.height, self._k
-        t, speed, wl, slip = _f(t), _f(speed), _f(wheel_speed_linear), _f(slip)
-        target, T, Tc, Td = _f(target_slip), _f(torque), _f(torque_cmd), _f(driver_torque)
+
+        def per_wheel(v):
+            return [_f(x) for x in np.atleast_1d(np.asarray(v, dtype=float)).ravel()]
+
+        wls, slips = per_wheel(wheel_speed_linear), per_wheel(slip)
+        Ts, Tcs = per_wheel(torque), per_wheel(torque_cmd)
+        t, speed = _f(t), _f(speed)
+        target, Td = _f(target_slip), _f(driver_torque)
         Tm, v0, s = max(_f(torque_max, 1.0), 1.0), max(_f(v0, 1.0), 1.0), _f(distance)
         ideal, locked = _f(ideal_distance), _f(locked_distance)
+        worst = max(slips)
         if t < self._last_t - 1e-9:
             self.reset()
         self._last_t = t
         if not self._hist or t > self._hist[-1][0] + 1e-9:
-            self._hist.append((t, slip, target, T / Tm))
+            self._hist.append((t, target, sum(Ts) / (Tm * len(Ts)), *slips))
+        if history is not None:
+            self._hist = deque(history, maxlen=self._hist.maxlen)
 
         surf.fill(_BG)
         # header
@@ -175,50 +205,67 @@ class WheelSlipRenderer:
         cx = sx(s)
         car = pg.Rect(0, 0, int(26 * k), int(14 * k))
         car.center = (cx, top + sh // 2)
-        pg.draw.rect(surf, (200, 40, 40) if slip >= 0.95 else (240, 240, 245), car, border_radius=3)
-        pg.draw.circle(surf, (20, 20, 22), (car.left + int(6 * k), car.bottom), max(2, int(4 * k)))
-        pg.draw.circle(surf, (20, 20, 22), (car.right - int(6 * k), car.bottom), max(2, int(4 * k)))
+        pg.draw.rect(
+            surf, (200, 40, 40) if worst >= 0.95 else (240, 240, 245), car, border_radius=3
+        )
+        # wheels (half car: the rear wheel is the left one, the car drives to +x)
+        wheel_x = [car.right - int(6 * k), car.left + int(6 * k)]
+        for j in range(2):
+            locked_j = slips[min(j, len(slips) - 1)] >= 0.95
+            col = (220, 50, 50) if locked_j and len(slips) > 1 else (20, 20, 22)
+            pg.draw.circle(surf, col, (wheel_x[j], car.bottom), max(2, int(4 * k)))
 
         # gauges
         gtop = top + sh + int(34 * k)
-        gh = H - gtop - int(26 * k)
+        gh = H - gtop - int(26 * k) - (int(14 * k) if len(slips) > 1 else 0)
         bw = int(26 * k)
         gx = int(24 * k)
         umax = v0 * 1.05
         self._vbar(pg.Rect(gx, gtop, bw, gh), speed / umax, _SPEED, "u", f"{speed:4.1f}")
-        self._vbar(
-            pg.Rect(gx + int(40 * k), gtop, bw, gh), wl / umax, _WHEEL, "R_e w", f"{wl:4.1f}"
+        self._bars(
+            gx + int(40 * k),
+            gtop,
+            bw,
+            gh,
+            [w / umax for w in wls],
+            [_WHEEL] * len(wls),
+            "R_e w",
+            [f"{w:4.1f}" for w in wls],
         )
-        slip_col = _SLIP_BAD if slip >= 0.95 else _SLIP_OK
-        self._vbar(
-            pg.Rect(gx + int(100 * k), gtop, bw, gh),
-            slip,
-            slip_col,
+        self._bars(
+            gx + int(100 * k),
+            gtop,
+            bw,
+            gh,
+            slips,
+            [_SLIP_BAD if x >= 0.95 else _SLIP_OK for x in slips],
             "slip",
-            f"{slip:4.2f}",
-            markers=((target, _TARGET),),
+            [f"{x:4.2f}" for x in slips],
+            markers=[((target, _TARGET),)] * len(slips),
         )
-        self._vbar(
-            pg.Rect(gx + int(160 * k), gtop, bw, gh),
-            T / Tm,
-            _TORQUE,
+        self._bars(
+            gx + int(160 * k),
+            gtop,
+            bw,
+            gh,
+            [T / Tm for T in Ts],
+            [_TORQUE] * len(Ts),
             "T_b",
-            f"{T:4.0f}",
-            markers=((Tc / Tm, _CMD), (Td / Tm, _DRIVER)),
+            [f"{T:4.0f}" for T in Ts],
+            markers=[((Tc / Tm, _CMD), (Td / Tm, _DRIVER)) for Tc in Tcs],
         )
 
         # history
         hx = gx + int(215 * k)
         hr = pg.Rect(hx, gtop, W - hx - int(12 * k), gh)
         pg.draw.rect(surf, _PANEL, hr)
-        self._text(
-            "slip / target / T_b/T_max (3 s)",
-            (hr.left + 4, hr.top - 3),
-            _DIM,
-            self._small,
-            "bottomleft",
+        label = (
+            "slip / target / T_b/T_max (3 s)"
+            if len(slips) == 1
+            else "slip F (white), R (grey) / target / T_b/T_max (3 s)"
         )
-        pts = [h for h in self._hist if h[0] >= t - _HIST_S]
+        self._text(label, (hr.left + 4, hr.top - 3), _DIM, self._small, "bottomleft")
+        pts = [h for h in self._hist if h[0] >= t - _HIST_S and len(h) == 3 + len(slips)]
         if len(pts) >= 2:
 
             def to_px(tt, v):
@@ -226,7 +273,9 @@ class WheelSlipRenderer:
                 py = hr.bottom - min(max(v, 0.0), 1.0) * hr.height
                 return int(round(px)), int(round(py))
 
-            for idx, col in ((2, _TARGET), (3, _TORQUE), (1, _TEXT)):
+            traces = [(1, _TARGET), (2, _TORQUE)]
+            traces += [(3 + j, (_TEXT, _DIM)[min(j, 1)]) for j in range(len(slips))]
+            for idx, col in traces:
                 pg.draw.lines(surf, col, False, [to_px(h[0], h[idx]) for h in pts], 2)
 
         frame = pg.surfarray.array3d(surf)

@@ -84,16 +84,31 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
+    # Every argument is checked here, before any episode runs (exit code 2, one line each).
     if args.seeds < 0:
-        p.error("--seeds must be >= 0")
+        p.error(f"--seeds must be >= 0, got {args.seeds}")
     if not 0.0 <= args.param_randomization < 0.5:
-        p.error("--param-randomization must be in [0, 0.5)")
+        p.error(f"--param-randomization must be in [0, 0.5), got {args.param_randomization}")
     if not 0.0 <= args.sensor_noise <= 10.0:
-        p.error("--sensor-noise must be in [0, 10]")
+        p.error(f"--sensor-noise must be in [0, 10], got {args.sensor_noise}")
+    if args.seed_offset < 0:
+        p.error(f"--seed-offset must be >= 0 (a seed for np.random), got {args.seed_offset}")
+    args.env_ids = list(dict.fromkeys(args.env)) if args.env else list(vehgym.ENV_IDS)
+    if args.policies is not None:
+        wanted = [w.strip() for w in args.policies.split(",")]
+        if not any(wanted):
+            p.error("--policies is empty; omit it to run every policy, or name at least one")
+        if "" in wanted:
+            p.error(f"--policies has an empty name: {args.policies!r}")
+        args.wanted = list(dict.fromkeys(wanted))
+        _check_policies(p, args)
+    else:
+        args.wanted = None
+    _check_out(p, args.out)
     return args
 
 
-def _policies_for(env_id: str, wanted: list[str] | None) -> dict[str, object]:
+def _available(env_id: str) -> dict[str, object]:
     from vehgym import baselines
     from vehgym.agents import shipped_agents
 
@@ -101,14 +116,43 @@ def _policies_for(env_id: str, wanted: list[str] | None) -> dict[str, object]:
         name: (lambda n=name: baselines.make(n, env_id)) for name in baselines.available(env_id)
     }
     table.update(shipped_agents(env_id))
+    return table
+
+
+def _check_policies(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Policies named with --env must exist for every named env; without --env, each name must
+    exist for at least one env, and only the envs that have some of them run."""
+    tables = {e: _available(e) for e in args.env_ids}
+    if args.env:
+        for env_id, table in tables.items():
+            unknown = [w for w in args.wanted if w not in table]
+            if unknown:
+                p.error(f"unknown policies {unknown} for {env_id}; available: {sorted(table)}")
+    else:
+        unknown = [w for w in args.wanted if not any(w in t for t in tables.values())]
+        if unknown:
+            avail = {e: sorted(t) for e, t in tables.items()}
+            p.error(f"unknown policies {unknown} for every env; available: {avail}")
+        args.env_ids = [e for e, t in tables.items() if any(w in t for w in args.wanted)]
+
+
+def _check_out(p: argparse.ArgumentParser, out: Path) -> None:
+    """Fail before the evaluation if the output folder cannot be created or written."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".evaluate_write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        p.error(f"--out {out}: cannot write there ({e.strerror or e})")
+
+
+def _policies_for(env_id: str, wanted: list[str] | None) -> dict[str, object]:
+    table = _available(env_id)
     if wanted is None:
         return table
-    unknown = [w for w in wanted if w not in table]
-    if unknown:
-        raise SystemExit(
-            f"evaluate.py: error: unknown policies {unknown} for {env_id}; available: {sorted(table)}"
-        )
-    return {w: table[w] for w in wanted}
+    # Checked in _parse: with several envs a name may belong to one of them only.
+    return {w: table[w] for w in wanted if w in table}
 
 
 def _add_filtered(policies: dict[str, object], env_id: str, args: argparse.Namespace) -> None:
@@ -185,29 +229,62 @@ def _fmt(v) -> str:
     return f"{v:.4g}"
 
 
+def _cell(r: dict, c: str) -> str:
+    """A table cell: the value, with ``±half-width`` over several episodes when both exist."""
+    v = _fmt(r.get(c))
+    if c in ("policy", "scenario") or r.get("episodes", 1) <= 1 or v == "-":
+        return v
+    ci = _fmt(r.get(c + "_ci95"))
+    return v if ci == "-" else f"{v} ±{ci}"
+
+
 def print_table(env_id: str, rows: list[dict], columns: list[str]) -> None:
     head = ["policy", "scenario", *columns]
-    cells = [
-        [
-            _fmt(r.get(c))
-            if c in ("policy", "scenario")
-            else (
-                _fmt(r.get(c))
-                + (
-                    f" ±{_fmt(r.get(c + '_ci95'))}"
-                    if r.get("episodes", 1) > 1 and c + "_ci95" in r
-                    else ""
-                )
-            )
-            for c in head
-        ]
-        for r in rows
-    ]
+    cells = [[_cell(r, c) for c in head] for r in rows]
     widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
     print(f"\n== {env_id} ==")
     print("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)))
     for c in cells:
         print("  ".join(x.ljust(w) for x, w in zip(c, widths, strict=True)))
+
+
+#: Readable names of trajectory keys in panel titles and legends (fallback: the key with spaces).
+_SIGNAL_LABELS = {
+    "y": "Y",
+    "y_ref": "Y_ref",
+    "brake_torque_rl": "rear left",
+    "brake_torque_rr": "rear right",
+    "speed": "vehicle u",
+    "wheel_speed_linear": "wheel R_e ω",
+    "brake_torque": "applied",
+    "driver_torque": "driver demand",
+    "slip_ref": "target λ_d",
+}
+#: One line style per policy (with the colour), widest first, so coinciding curves stay visible.
+_POLICY_STYLES = ["-", (0, (6, 2)), (0, (1, 1.5)), (0, (8, 2, 1, 2)), (0, (3, 1, 1, 1, 1, 1))]
+
+
+def _label(key: str) -> str:
+    return _SIGNAL_LABELS.get(key, key.replace("_", " "))
+
+
+def _identical_to(episodes) -> dict[str, str]:
+    """policy -> an earlier policy whose plotted paper trajectory it reproduces exactly."""
+    same: dict[str, str] = {}
+    for i, ep in enumerate(episodes):
+        for prev in episodes[:i]:
+            if prev.policy in same:
+                continue
+            a, b = ep.trajectory, prev.trajectory
+            keys = [k for k in a if k in b and k.startswith(("action_", "y", "ltr", "slip"))]
+            if (
+                keys
+                and a["t"].shape == b["t"].shape
+                and all(np.allclose(a[k], b[k], rtol=1e-9, atol=1e-9) for k in keys)
+            ):
+                same[ep.policy] = prev.policy
+                break
+    return same
 
 
 def plot_paper(env_id: str, episodes, path: Path) -> None:
@@ -223,46 +300,62 @@ def plot_paper(env_id: str, episodes, path: Path) -> None:
     fig, axes = plt.subplots((n + 1) // 2, 2, figsize=(12, 2.6 * ((n + 1) // 2)), sharex=True)
     axes = np.ravel(axes)
     longest = max(episodes, key=lambda e: e.trajectory["t"].size)  # references and limits from it
-    # One colour per policy in every panel; a panel's second signal is dashed (named in its title).
+    # One colour and one line style per policy in every panel (coinciding curves stay visible:
+    # earlier policies are drawn wider); a panel's second signal is drawn faint (named in its
+    # title); a policy that reproduces another exactly says so in the legend.
     colours = {ep.policy: f"C{i % 10}" for i, ep in enumerate(episodes)}
+    styles = {ep.policy: _POLICY_STYLES[i % len(_POLICY_STYLES)] for i, ep in enumerate(episodes)}
+    widths = {ep.policy: max(2.6 - 0.45 * i, 1.0) for i, ep in enumerate(episodes)}
+    same = _identical_to(episodes)
     for ep in episodes:
         t = ep.trajectory["t"]
+        label = ep.policy + (f" (identical to {same[ep.policy]})" if ep.policy in same else "")
         for ax, (title, keys, _unit, scale) in zip(axes, spec.plots, strict=True):
             signals = [k for k in keys if not k.endswith("_ref")]
+            refs = [k for k in keys if k.endswith("_ref")]
             for k in keys:
                 if k.endswith("_ref"):
                     if ep is longest:
-                        ax.plot(t, ep.trajectory[k] * scale, "k--", label="reference", lw=1.0)
+                        ax.plot(t, ep.trajectory[k] * scale, "k--", label=_label(k), lw=1.0)
                     continue
                 first = k == signals[0]
                 ax.plot(
                     t,
                     ep.trajectory[k] * scale,
-                    "-" if first else "--",
+                    linestyle=styles[ep.policy],
                     color=colours[ep.policy],
-                    label=ep.policy if first else None,
-                    lw=1.2,
+                    alpha=1.0 if first else 0.45,
+                    label=label if first else None,
+                    lw=widths[ep.policy],
                 )
-            ax.set_title(
-                title
-                if len(signals) == 1
-                else f"{title}  (solid: {signals[0]}, dashed: {signals[1]})",
-                fontsize=9,
-            )
+            notes = []
+            if len(signals) > 1:
+                notes.append(f"opaque: {_label(signals[0])}, faint: {_label(signals[1])}")
+            if refs:
+                notes.append(f"black dashed: {_label(refs[0])}")
+            ax.set_title(f"{title}  ({'; '.join(notes)})" if notes else title, fontsize=9)
     for sig, lim in spec.limits:
         for ax, (_title, keys, _u, scale) in zip(axes, spec.plots, strict=True):
             if sig in keys:
                 ep = longest
                 ax.plot(ep.trajectory["t"], ep.trajectory[lim] * scale, "k:", lw=0.8)
                 ax.plot(ep.trajectory["t"], -ep.trajectory[lim] * scale, "k:", lw=0.8)
-        for ax, (_title, keys, _u, _s) in zip(axes, spec.plots, strict=True):
-            if spec.safety in keys:
-                ax.axhline(spec.safety_limit, color="r", lw=0.6)
-                ax.axhline(-spec.safety_limit, color="r", lw=0.6)
+    for ax, (_title, keys, _u, _s) in zip(axes, spec.plots, strict=True):
+        if spec.safety in keys:
+            # Grey dash-dot: never confused with a policy's colour.
+            kw = {"color": "0.35", "ls": "-.", "lw": 0.9}
+            two_sided = any(np.min(ep.trajectory[spec.safety]) < 0 for ep in episodes)
+            line = ax.axhline(
+                spec.safety_limit,
+                label=f"limit {'±' if two_sided else ''}{spec.safety_limit:g}",
+                **kw,
+            )
+            if two_sided:
+                ax.axhline(-spec.safety_limit, **kw)
+            ax.legend(fontsize=7, handles=[line], loc="lower right")
     for ax in axes[-2:]:
         ax.set_xlabel("t [s]")
     axes[0].legend(fontsize=7)
-    axes[1].legend(fontsize=7)
     fig.suptitle(f"{env_id}: paper scenario")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -272,8 +365,7 @@ def plot_paper(env_id: str, episodes, path: Path) -> None:
 def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
     from vehgym.evaluation import evaluate, summarize
 
-    wanted = args.policies.split(",") if args.policies else None
-    policies = _policies_for(env_id, wanted)
+    policies = _policies_for(env_id, args.wanted)
     if env_id == "LateralTracking-v0":
         _add_filtered(policies, env_id, args)
     paper = []
@@ -377,7 +469,7 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
 
             stats = paper_figures(out)
             (out / "empc.json").write_text(json.dumps(stats, indent=2))
-            print("explicit MPC: " + ", ".join(f"{k} {v:g}" for k, v in stats.items()))
+            print(_empc_summary(stats))
         if env_id == "LateralTracking-v0":
             from vehgym.plots.lateral_sets import paper_figures as lateral_set_figures
 
@@ -424,16 +516,30 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
     return rows
 
 
+def _empc_summary(stats: dict) -> str:
+    """One readable line about the explicit law (the full numbers are in empc.json)."""
+
+    def g(k: str) -> str:
+        v = stats.get(k)
+        return "?" if v is None else f"{v:g}"
+
+    cov = stats.get("paper_coverage")
+    cov_s = "?" if cov is None else f"{100 * cov:.1f} %"
+    return (
+        f"explicit MPC: {g('regions')} stored regions; paper scenario: {cov_s} of the solves "
+        f"answered by the law ({g('paper_distinct_regions')} distinct regions); fig7 section: "
+        f"{g('regions_in_section')} regions (details: empc.json)"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parse(argv)
-    import vehgym
-
-    for env_id in args.env or vehgym.ENV_IDS:
+    written = []
+    for env_id in args.env_ids:
         run_env(env_id, args)
-    print(
-        f"\nwrote {args.out}/<env>/episodes.csv, summary.json"
-        + ("" if args.no_plots else ", paper.png and figures")
-    )
+        written.append(args.out / env_id)
+    what = "episodes.csv, summary.json" + ("" if args.no_plots else ", paper.png and figures")
+    print("\nwrote " + what + " to: " + ", ".join(str(w) for w in written))
     return 0
 
 

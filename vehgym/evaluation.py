@@ -61,7 +61,7 @@ METRIC_SPECS: dict[str, MetricSpec] = {
         plots=(
             ("lateral position Y, Y_ref [m]", ("y", "y_ref"), "m", 1.0),
             ("load transfer ratio LTR [-]", ("ltr",), "-", 1.0),
-            ("yaw rate [rad/s] (dashed: ±μg/v_x)", ("yaw_rate",), "rad/s", 1.0),
+            ("yaw rate [rad/s] (dotted: ±μg/v_x)", ("yaw_rate",), "rad/s", 1.0),
             ("lateral acceleration [m/s²]", ("a_y",), "m/s²", 1.0),
             ("rear steer δ_r [deg]", ("delta_r",), "deg", 180.0 / math.pi),
             ("rear brake torque [kN m]", ("brake_torque_rl", "brake_torque_rr"), "kN m", 1e-3),
@@ -85,7 +85,7 @@ METRIC_SPECS: dict[str, MetricSpec] = {
         ),
         plots=(
             ("speed u and wheel speed R_e ω [m/s]", ("speed", "wheel_speed_linear"), "m/s", 1.0),
-            ("slip λ [-] (dashed: target)", ("slip", "slip_ref"), "-", 1.0),
+            ("slip λ [-]", ("slip", "slip_ref"), "-", 1.0),
             (
                 "brake torque applied / driver demand [kN m]",
                 ("brake_torque", "driver_torque"),

@@ -23,9 +23,18 @@ def _plt():
 
 
 def figure7_partition(
-    law, theta: np.ndarray, path: Path, n: int = 90, psi_span: float = 0.4, r_span: float = 0.6
+    law,
+    theta: np.ndarray,
+    path: Path,
+    n: int = 90,
+    psi_span: float = 0.4,
+    r_span: float = 0.6,
+    where: str = "the section's centre θ",
 ) -> dict:
-    """Region index over a (ψ, ψ̇) grid around ``theta`` (state indices 3 and 2); returns stats."""
+    """Region index over a (ψ, ψ̇) grid around ``theta`` (state indices 3 and 2); returns stats.
+
+    ``where`` says what the "+" marker (``theta`` itself) is, e.g. the closed-loop state at a
+    time of the paper scenario; every other entry of θ is held at its value there."""
     plt = _plt()
     psi = theta[3] + np.linspace(-psi_span, psi_span, n)
     r = theta[2] + np.linspace(-r_span, r_span, n)
@@ -47,12 +56,15 @@ def figure7_partition(
     )
     if np.any(idx < 0):
         ax.contourf(psi, r, (idx < 0).astype(float), levels=[0.5, 1.5], colors=["0.2"])
-    ax.plot(theta[3], theta[2], "k+", ms=12)
+    ax.plot(theta[3], theta[2], "k+", ms=12, label=f"+ : {where}")
+    ax.legend(fontsize=7, loc="upper right")
     ax.set_xlabel("yaw angle ψ [rad]")
     ax.set_ylabel("yaw rate ψ̇ [rad/s]")
     n_reg = len(np.unique(idx[idx >= 0]))
     ax.set_title(
-        f"explicit MPC: section of the partition ({n_reg} regions; dark: not covered)", fontsize=9
+        f"explicit MPC: section of the partition over (ψ, ψ̇), other parameters held\n"
+        f"({n_reg} regions, colours cycle every 20; dark: not covered, implicit QP fallback)",
+        fontsize=9,
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -111,14 +123,24 @@ def paper_figures(out_dir: Path) -> dict:
     n = min(len(regions), len(t_e), len(t_i))
     t = np.arange(n) * empc.design.Ts
     figure8_regions(t, regions[:n], t_e[:n], t_i[:n], out_dir / "fig8_regions.png")
-    # section at the moment of the steer step's peak response (t = 2.5 s)
+    # Section at t = 2.5 s: 0.5 s after the driver's 10 deg steer step (at 2 s), near the peak
+    # of the truck's response, where the law switches most.
+    t_section = 2.5
     obs, _ = env.reset(seed=0)
     empc.reset(env)
-    for _ in range(int(round(2.5 / empc.env.dt))):
+    for _ in range(int(round(t_section / empc.env.dt))):
         obs, *_ = env.step(empc.predict(obs)[0])
     assert empc.law is not None
+    v_design = empc.design.v_design
     stats = figure7_partition(
-        empc.law, pack_theta(empc.qp_arguments(obs)), out_dir / "fig7_partition.png", n=60
+        empc.law,
+        pack_theta(empc.qp_arguments(obs)),
+        out_dir / "fig7_partition.png",
+        n=60,
+        where=(
+            f"closed-loop state of the paper scenario at t = {t_section:g} s (0.5 s after the "
+            f"steer step); law designed at v = {v_design:g} m/s"
+        ),
     )
     stats.update(
         {

@@ -3,14 +3,22 @@
 
 Hyperparameters come from ``agents/<EnvId>/<algo>.yml`` in rl-baselines3-zoo format (the env
 id is the top-level key, so the same file works as ``rl_zoo3.train -conf``).  The trained model
-is written to ``<out>/<EnvId>/<algo>.zip`` with ``<algo>_vecnormalize.pkl`` (when the config
-normalizes) and ``<algo>.json`` (command, wall time, timesteps, final paper-scenario
-evaluation, date); checkpoints, the best-on-eval model and TensorBoard logs go to a run folder
-under ``runs/`` (git-ignored), never into ``agents/``.
+is written to a fresh run folder ``runs/<EnvId>/<algo>_s<seed>_<date>/`` (git-ignored) as
+``<algo>.zip`` with ``<algo>_vecnormalize.pkl`` (when the config normalizes) and ``<algo>.json``
+(command, wall time, timesteps, final paper-scenario evaluation, date), beside the checkpoints,
+the best-on-eval model and the TensorBoard logs.  ``--out DIR`` writes the three files to
+``DIR/<EnvId>/`` instead; ``--ship`` writes them to ``agents/<EnvId>/``, replacing the shipped
+agent (``--out agents`` without ``--ship`` is refused).
+
+Every argument is checked before training starts (env kwargs, scenario, hyperparameter names
+and values by a dry construction of the model, output folders); a bad one is one line naming
+it, exit code 2.  SB3 rounds ``--timesteps`` up to whole rollouts (PPO/A2C: n_steps x n_envs)
+and says so in the first lines.
 
 Examples::
 
-    python train.py --env TruckRollover-v0 --algo ppo
+    python train.py --env TruckRollover-v0 --algo ppo            # into runs/.../
+    python train.py --env TruckRollover-v0 --algo ppo --ship     # replace agents/TruckRollover-v0/ppo*
     python train.py --env TruckRollover-v0 --algo sac --timesteps 100000 --seed 1 --out /tmp/agents
     python train.py --env TruckRollover-v0 --algo ppo --hyperparams n_steps=256 batch_size=64
 
@@ -64,6 +72,10 @@ _UNSUPPORTED = (
 )
 
 
+class UsageError(Exception):
+    """A bad command-line argument or config entry: reported as one line, exit code 2."""
+
+
 # ----------------------------------------------------------------------------- configuration
 def config_path(env_id: str, algo: str, root: Path = ROOT / "agents") -> Path:
     """Where the committed hyperparameters of ``algo`` on ``env_id`` live."""
@@ -79,7 +91,7 @@ def load_hyperparams(
     path = Path(conf) if conf is not None else config_path(env_id, algo)
     if not path.exists():
         if conf is not None:
-            raise SystemExit(f"train.py: error: config file {path} does not exist")
+            raise UsageError(f"--conf: config file {path} does not exist")
         print(
             f"train.py: warning: no {path}; using the built-in defaults {DEFAULT_HYPERPARAMS}",
             file=sys.stderr,
@@ -90,8 +102,8 @@ def load_hyperparams(
     with open(path) as f:
         data = yaml.safe_load(f) or {}
     if env_id not in data:
-        raise SystemExit(
-            f"train.py: error: {path} has no entry for {env_id} (top-level keys: {sorted(data)}); "
+        raise UsageError(
+            f"{path} has no entry for {env_id} (top-level keys: {sorted(data)}); "
             "the file uses the rl-zoo layout: env id -> hyperparameters"
         )
     return dict(data[env_id] or {}), source
@@ -126,17 +138,18 @@ def _schedule(value: Any) -> Any:
     return value
 
 
-def _parse_override(items: list[str]) -> dict[str, Any]:
+def _parse_override(items: list[str], what: str = "hyperparams") -> dict[str, Any]:
     import yaml
 
     out = {}
     for item in items:
         if "=" not in item:
-            raise SystemExit(
-                f"train.py: error: --hyperparams/--env-kwargs entries are key=value, got {item!r}"
-            )
+            raise UsageError(f"--{what}: entries are KEY=VALUE, got {item!r}")
         key, raw = item.split("=", 1)
-        out[key.strip()] = yaml.safe_load(raw)
+        try:
+            out[key.strip()] = yaml.safe_load(raw)
+        except yaml.YAMLError as e:
+            raise UsageError(f"--{what}: {item!r}: the value is not valid YAML ({e})") from None
     return out
 
 
@@ -148,9 +161,7 @@ def build_algo_kwargs(
 
     bad = [k for k in hp if k in _UNSUPPORTED]
     if bad:
-        raise SystemExit(
-            f"train.py: error: zoo keys {bad} are not supported by train.py (use rl_zoo3 for those)"
-        )
+        raise UsageError(f"zoo keys {bad} are not supported by train.py (use rl_zoo3 for those)")
     settings = {k: hp[k] for k in _META_KEYS if k in hp}
     kwargs = {k: v for k, v in hp.items() if k not in _META_KEYS}
     if isinstance(kwargs.get("policy_kwargs"), str):
@@ -169,9 +180,7 @@ def build_algo_kwargs(
             noise
         )
         if cls is None:
-            raise SystemExit(
-                f"train.py: error: noise_type must be 'normal' or 'ornstein-uhlenbeck', got {noise!r}"
-            )
+            raise UsageError(f"noise_type must be 'normal' or 'ornstein-uhlenbeck', got {noise!r}")
         kwargs["action_noise"] = cls(np.zeros(action_dim), std * np.ones(action_dim))
     normalize = settings.get("normalize", False)
     norm_kwargs: dict[str, Any] = {}
@@ -327,7 +336,7 @@ def train(args: argparse.Namespace, argv: list[str]) -> tuple[Any, dict[str, Any
 
     hp, source = load_hyperparams(args.env, args.algo, args.conf)
     hp.update(_parse_override(args.hyperparams))
-    env_kwargs = {"scenario": args.scenario, **_parse_override(args.env_kwargs)}
+    env_kwargs = {"scenario": args.scenario, **_parse_override(args.env_kwargs, "env-kwargs")}
     probe = gym.make(args.env, **env_kwargs)
     action_dim = int(np.prod(probe.action_space.shape))
     probe.close()
@@ -336,11 +345,15 @@ def train(args: argparse.Namespace, argv: list[str]) -> tuple[Any, dict[str, Any
         args.timesteps if args.timesteps is not None else settings.get("n_timesteps", 100_000)
     )
     n_envs = int(args.n_envs if args.n_envs is not None else settings.get("n_envs", 1))
+    effective, why = effective_timesteps(args.algo, algo_kwargs, n_envs, timesteps)
+    if effective != timesteps:
+        print(f"train.py: note: {timesteps} timesteps -> {effective} env steps: {why}")
 
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = Path(args.run_dir) / args.env / f"{args.algo}_s{args.seed}_{stamp}"
     run_dir.mkdir(parents=True, exist_ok=True)
-    out_dir = Path(args.out) / args.env
+    # Default: the model goes into the fresh run folder; agents/ only with --ship (or --out).
+    out_dir = run_dir if args.out is None else Path(args.out) / args.env
     out_dir.mkdir(parents=True, exist_ok=True)
 
     venv = make_vec_env(args.env, n_envs, args.seed, env_kwargs, args.vec_env)
@@ -458,11 +471,145 @@ def train(args: argparse.Namespace, argv: list[str]) -> tuple[Any, dict[str, Any
         f"saved {model_path} ({model.num_timesteps} steps in {wall:.0f} s); paper-scenario return "
         f"{metrics.get('return', float('nan')):.1f}, failure {metrics.get('failure')}"
     )
+    if args.out is None:
+        print(
+            f"(a fresh run folder: the shipped agent in agents/{args.env}/ is unchanged; "
+            "--ship writes there)"
+        )
     return model, record
 
 
+def effective_timesteps(
+    algo: str, algo_kwargs: dict[str, Any], n_envs: int, timesteps: int
+) -> tuple[int, str]:
+    """Env steps SB3 will really run for ``timesteps``, and why they differ (SB3 rounds up).
+
+    On-policy algorithms (PPO, A2C) collect whole rollouts of ``n_steps x n_envs`` steps;
+    off-policy ones step all envs together, ``train_freq`` steps at a time (whole episodes when
+    its unit is "episode": not predictable, reported as is).
+    """
+    if algo in ("ppo", "a2c"):
+        n_steps = int(algo_kwargs.get("n_steps", 2048 if algo == "ppo" else 5))
+        chunk = n_steps * n_envs
+        what = f"{algo.upper()} collects whole rollouts of n_steps x n_envs = {n_steps} x {n_envs}"
+    else:
+        tf = algo_kwargs.get("train_freq", 1)
+        if isinstance(tf, (tuple, list)):
+            if len(tf) > 1 and str(tf[1]).startswith("episode"):
+                return timesteps, "train_freq counts episodes: SB3 stops after a whole episode"
+            tf = tf[0]
+        chunk = int(tf) * n_envs
+        what = f"{algo.upper()} steps train_freq x n_envs = {int(tf)} x {n_envs} at a time"
+    effective = int(math.ceil(timesteps / chunk) * chunk)
+    return effective, f"{what} = {chunk} steps (rounded up)"
+
+
+def _validate(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Check every argument before anything trains; each failure is one ``p.error`` line
+    (exit code 2) naming the argument."""
+    import inspect
+
+    import gymnasium as gym
+
+    import vehgym
+
+    if args.env not in vehgym.ENV_IDS:
+        p.error(f"--env: unknown env {args.env!r}; registered: {list(vehgym.ENV_IDS)}")
+    agents = (ROOT / "agents").resolve()
+    if args.ship:
+        if args.out is not None and Path(args.out).resolve() != agents:
+            p.error("--ship writes to agents/; do not combine it with another --out")
+        args.out = ROOT / "agents"
+    elif args.out is not None and Path(args.out).resolve() == agents:
+        p.error(
+            "--out agents would replace the shipped agents in agents/; pass --ship to do that "
+            "on purpose (the default writes into a fresh run folder under --run-dir)"
+        )
+    for flag, folder in (("--out", args.out), ("--run-dir", args.run_dir)):
+        if folder is None:
+            continue
+        try:
+            Path(folder).mkdir(parents=True, exist_ok=True)
+            probe = Path(folder) / ".train_write_test"
+            probe.write_text("")
+            probe.unlink()
+        except OSError as e:
+            p.error(f"{flag} {folder}: cannot write there ({e.strerror or e})")
+    try:
+        env_kwargs = _parse_override(args.env_kwargs, "env-kwargs")
+        hp, source = load_hyperparams(args.env, args.algo, args.conf)
+        overrides = _parse_override(args.hyperparams)
+    except UsageError as e:
+        p.error(str(e))
+    if "scenario" in env_kwargs:
+        p.error("--env-kwargs: pass the training scenario with --scenario, not scenario=")
+    try:
+        probe = gym.make(args.env, **env_kwargs)
+        probe.close()
+    except (ValueError, TypeError) as e:
+        p.error(f"--env-kwargs: {e}")
+    try:
+        probe = gym.make(args.env, scenario=args.scenario, **env_kwargs)
+        action_dim = int(probe.action_space.shape[0])
+        probe.close()
+    except (ValueError, TypeError) as e:
+        p.error(f"--scenario {args.scenario!r}: {e}")
+
+    import stable_baselines3 as sb3
+
+    cls = getattr(sb3, args.algo.upper())
+    valid = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", "env"}
+    valid |= set(_META_KEYS)
+    unknown = sorted(k for k in overrides if k not in valid and k not in _UNSUPPORTED)
+    if unknown:
+        p.error(
+            f"--hyperparams: unknown key(s) {unknown} for {args.algo.upper()}; valid: {sorted(valid)}"
+        )
+    params = inspect.signature(cls.__init__).parameters
+    for k, v in overrides.items():
+        default = params[k].default if k in params else None
+        numeric_default = isinstance(default, (int, float)) and not isinstance(default, bool)
+        schedule = k in ("learning_rate", "clip_range", "clip_range_vf") and isinstance(v, str)
+        if (
+            numeric_default
+            and not schedule
+            and (isinstance(v, bool) or not isinstance(v, (int, float)))
+        ):
+            p.error(f"--hyperparams: {k}={v!r} must be a number (the default is {default!r})")
+        if isinstance(default, int) and not isinstance(default, bool) and isinstance(v, float):
+            if not v.is_integer():
+                p.error(f"--hyperparams: {k}={v!r} must be an integer (the default is {default})")
+            overrides[k] = int(v)
+    hp.update(overrides)
+    try:
+        algo_kwargs, settings = build_algo_kwargs(args.algo, hp, action_dim)
+    except UsageError as e:
+        p.error(f"{source} / --hyperparams: {e}")
+    except Exception as e:  # an unparsable policy_kwargs / schedule string
+        p.error(f"{source} / --hyperparams: {type(e).__name__}: {e}")
+    # Dry construction on one env: SB3 checks the values (types, sizes) here, not 10 min in.
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = DummyVecEnv([EnvFactory(args.env, {"scenario": args.scenario, **env_kwargs})])
+    try:
+        cls(settings.get("policy", "MlpPolicy"), venv, device="cpu", **algo_kwargs)
+    except Exception as e:
+        p.error(
+            f"--hyperparams / {source}: {args.algo.upper()} rejects them: {type(e).__name__}: {e}"
+        )
+    finally:
+        venv.close()
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``train.py: error: <argument>: <what is wrong>``, exit 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}  (--help lists the options)\n")
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         description=__doc__.split("\n\n")[0],
         epilog=__doc__.split("\n\n", 1)[1],
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -520,8 +667,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--out",
         type=Path,
-        default=ROOT / "agents",
-        help="output root; files go to <out>/<EnvId>/ (default agents/)",
+        default=None,
+        help="output root; files go to <out>/<EnvId>/ (default: the fresh run folder "
+        "<run-dir>/<EnvId>/<algo>_s<seed>_<date>/); agents/ only with --ship",
+    )
+    p.add_argument(
+        "--ship",
+        action="store_true",
+        help="write into agents/<EnvId>/, replacing the shipped agent that evaluate.py loads",
     )
     p.add_argument(
         "--run-dir",
@@ -551,6 +704,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     if args.threads < 1:
         p.error("--threads must be >= 1")
+    for name in ("eval_freq", "checkpoint_freq"):
+        if getattr(args, name) < 0:
+            p.error(f"--{name.replace('_', '-')} must be >= 0 (0: off)")
+    if args.verbose not in (0, 1, 2):
+        p.error(f"--verbose must be 0, 1 or 2, got {args.verbose}")
+    _validate(p, args)
     return args
 
 

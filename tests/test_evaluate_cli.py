@@ -20,8 +20,9 @@ def test_help_and_bad_arguments_exit_codes(capsys):
     with pytest.raises(SystemExit) as e:
         evaluate.main(["--env", "Nope-v0"])
     assert e.value.code == 2
-    with pytest.raises(SystemExit, match="unknown policies"):
+    with pytest.raises(SystemExit) as e:
         evaluate.main(["--env", "TruckRollover-v0", "--policies", "magic", "--quiet"])
+    assert e.value.code == 2 and "unknown policies" in capsys.readouterr().err
 
 
 def test_small_run_writes_table_csv_json_and_plot(tmp_path, capsys):

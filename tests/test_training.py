@@ -140,8 +140,9 @@ def test_cli_help_and_errors(capsys):
     assert "--eval-freq" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         train_script.parse_args(["--env", "TruckRollover-v0", "--algo", "dqn"])
-    with pytest.raises(SystemExit, match="unknown env"):
-        train_script.train(train_script.parse_args(["--env", "Nope-v0", "--algo", "ppo"]), [])
+    with pytest.raises(SystemExit) as e:
+        train_script.parse_args(["--env", "Nope-v0", "--algo", "ppo"])
+    assert e.value.code == 2 and "unknown env" in capsys.readouterr().err
 
 
 # Where the zero action fails: Platoon-v0's paper scenario (the leader speeds up) is safe for

@@ -51,6 +51,7 @@ def test_paper_scenario_explicit_equals_implicit_and_is_safe(paper):
         assert np.max(np.abs(tr[key] - ep_i.trajectory[key])) < 1e-8, key
 
 
+@pytest.mark.filterwarnings("ignore::vehgym.baselines.truck_empc.SpeedBandWarning")
 def test_law_matches_exact_qp_wherever_it_answers(paper):
     empc, _, _ = paper
     law = empc.law.fresh()
@@ -116,7 +117,8 @@ def test_a_changed_design_has_no_stored_law():
     env = gym.make("TruckRollover-v0")
     env.reset(seed=0)
     ctrl = TruckEMPC(dataclasses.replace(EMPC_DESIGN, q_y=2.0))
-    with pytest.raises(FileNotFoundError, match="truck_empc build"):
+    # The file exists but holds the law of another design: say so, and how to build one.
+    with pytest.raises(ValueError, match="built for another design.*build_law"):
         ctrl.reset(env)
 
 

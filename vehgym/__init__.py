@@ -45,3 +45,15 @@ def _register() -> None:
 _register()
 
 __all__ = ["ENV_IDS", "__version__"]
+
+#: Subpackages reachable as attributes after a plain ``import vehgym`` (imported on first use,
+#: so ``import vehgym`` stays light): ``help(vehgym.envs.truck_rollover)`` works.
+_SUBPACKAGES = ("agents", "baselines", "envs", "evaluation", "models", "plots")
+
+
+def __getattr__(name: str):
+    if name in _SUBPACKAGES:
+        import importlib
+
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'vehgym' has no attribute {name!r}")

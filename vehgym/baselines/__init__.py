@@ -58,6 +58,8 @@ def make(name: str, env: str | gym.Env[Any, Any]) -> Controller:
     if not isinstance(name, str) or name not in table:
         raise ValueError(f"unknown controller {name!r} for {env_id}; available: {sorted(table)}")
     ctrl = table[name]()
+    if ctrl.env_ids is None:  # a generic controller made for this env stays with it
+        ctrl.env_ids = (env_id,)
     if not isinstance(env, str):
         ctrl.reset(env)
     return ctrl

@@ -156,7 +156,8 @@ class Bound(NamedTuple):
 
 
 def check_bounds(owner: str, obj: Any, bounds: Mapping[str, Bound]) -> None:
-    """Check every attribute of ``obj`` named in ``bounds`` with :func:`check_number`.
+    """Check every attribute (or key, for a mapping) of ``obj`` named in ``bounds`` with
+    :func:`check_number`.
 
     Call it from a frozen dataclass's ``__post_init__`` (``owner`` = the class name), so a
     scenario or a parameter set can never exist with an out-of-range value.
@@ -165,7 +166,7 @@ def check_bounds(owner: str, obj: Any, bounds: Mapping[str, Bound]) -> None:
         check_number(
             owner,
             name,
-            getattr(obj, name),
+            obj[name] if isinstance(obj, Mapping) else getattr(obj, name),
             b.low,
             b.high,
             unit=b.unit,
@@ -234,31 +235,45 @@ def check_action(env_id: str, action: Any, shape: tuple[int, ...]) -> tuple[np.n
     return clipped, int(np.count_nonzero(clipped != a))
 
 
-def coerce_dataclass(env_id: str, value: Any, cls: type, base: Any, what: str) -> Any:
+def coerce_dataclass(
+    env_id: str,
+    value: Any,
+    cls: type,
+    base: Any,
+    what: str,
+    bounds: Mapping[str, Bound] | None = None,
+) -> Any:
     """``value`` as a ``cls`` instance: None gives ``base``, an instance is kept, a dict overrides
     fields of ``base``.
 
-    Unknown keys are listed with the valid ones; invalid values (wrong type, non-finite, out of
-    range: the dataclass's own ``__post_init__`` checks) raise ``ValueError`` naming ``env_id``
-    and ``what`` (e.g. ``"params"``).  Any other type raises ``ValueError`` saying what is
-    accepted.
+    Unknown keys are listed with the valid ones.  With ``bounds`` (a :class:`Bound` table), every
+    overridden value is checked (type, finiteness, range, by name) *before* the dataclass is
+    built, so a bad field is named even when it would first trip a consistency rule of
+    ``__post_init__``, and the result is checked against the table too.  Invalid values raise
+    ``ValueError`` naming ``env_id`` and ``what`` (e.g. ``"params"``).  Any other type raises
+    ``ValueError`` saying what is accepted.
     """
+    owner = f"{env_id} {what}"
     if value is None:
-        return base
-    if isinstance(value, cls):
-        return value
-    if isinstance(value, Mapping):
+        result = base
+    elif isinstance(value, cls):
+        result = value
+    elif isinstance(value, Mapping):
         valid = [f.name for f in dataclasses.fields(cls)]
         bad_keys = [k for k in value if not isinstance(k, str)]
         if bad_keys:
             raise ValueError(f"{env_id}: {what} keys must be field names (str), got {bad_keys!r}")
-        reject_unknown_kwargs(
-            f"{env_id} {what}", {k: v for k, v in value.items() if k not in valid}, valid
-        )
+        reject_unknown_kwargs(owner, {k: v for k, v in value.items() if k not in valid}, valid)
+        if bounds is not None:
+            check_bounds(owner, value, {k: b for k, b in bounds.items() if k in value})
         try:
-            return dataclasses.replace(base, **value)
+            result = dataclasses.replace(base, **value)
         except (ValueError, TypeError) as e:
             raise ValueError(f"{env_id}: {what}: {e}") from None
-    raise ValueError(
-        f"{env_id}: {what} must be a {cls.__name__}, a dict of overrides or None, got {type(value).__name__}"
-    )
+    else:
+        raise ValueError(
+            f"{env_id}: {what} must be a {cls.__name__}, a dict of overrides or None, got {type(value).__name__}"
+        )
+    if bounds is not None:
+        check_bounds(owner, result, bounds)
+    return result

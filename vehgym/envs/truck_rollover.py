@@ -130,7 +130,6 @@ from ._validation import (
     Bound,
     bounds_table,
     check_action,
-    check_bounds,
     check_choice,
     check_int,
     check_number,
@@ -309,12 +308,12 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
                 "scenario (TruckScenario.mu, e.g. scenario=TruckScenario(mu=0.3)); to make the "
                 "controllers assume another mu, pass nominal_params={'mu': ...}"
             )
-        base_true = coerce_dataclass(ENV_ID, params, TruckParams, TruckParams(), "params")
-        base_nominal = coerce_dataclass(
-            ENV_ID, nominal_params, TruckParams, base_true, "nominal_params"
+        base_true = coerce_dataclass(
+            ENV_ID, params, TruckParams, TruckParams(), "params", PARAM_BOUNDS
         )
-        check_bounds(f"{ENV_ID} params", base_true, PARAM_BOUNDS)
-        check_bounds(f"{ENV_ID} nominal_params", base_nominal, PARAM_BOUNDS)
+        base_nominal = coerce_dataclass(
+            ENV_ID, nominal_params, TruckParams, base_true, "nominal_params", PARAM_BOUNDS
+        )
         self.cost = coerce_dataclass(ENV_ID, cost, TruckCostWeights, TruckCostWeights(), "cost")
 
         self.render_mode = render_mode
@@ -580,6 +579,54 @@ _VALID_KWARGS = (
     "max_lateral_error",
     "max_substep",
 )
+
+
+def _uniform_in(rng: np.random.Generator, b: Bound, default: float) -> float:
+    lo = b.low if b.low is not None else default
+    hi = b.high if b.high is not None else default * 2 + 1
+    return float(rng.uniform(lo, hi))
+
+
+def fuzz_kwargs(rng: np.random.Generator) -> dict[str, Any]:
+    """Random ``gym.make`` kwargs inside the documented ranges (benchmarks/fuzz_envs.py and the
+    Hypothesis tests): arguments, a random or fully random scenario, up to 3 parameter
+    overrides.  Some draws break a consistency rule (e.g. sprung mass above total mass) and are
+    refused with ``ValueError`` at construction, as documented."""
+    from .truck_scenarios import SCENARIO_BOUNDS
+
+    kw: dict[str, Any] = {
+        "dt": float(rng.choice([0.005, 0.01, 0.02, 0.04, 0.1, 0.2])),
+        "preview_points": int(rng.integers(1, 51)),
+        "preview_horizon": float(rng.uniform(0.05, 5.0)),
+        "delta_r_max_deg": float(rng.uniform(0.5, 30.0)),
+        "brake_torque_max": float(rng.uniform(0.0, 1e5)),
+        "param_randomization": float(rng.uniform(0.0, 0.49)),
+        "rollover_lift_time": float(rng.uniform(0.0, 15.0)),
+        "max_lateral_error": float(rng.uniform(1.0, 100.0)),
+        "max_substep": float(10 ** rng.uniform(-4, -3)),
+    }
+    if rng.uniform() < 0.5:
+        kw["scenario"] = "random"
+    else:
+        duration = float(rng.uniform(0.5, 30.0))
+        fields: dict[str, Any] = {"duration": duration}
+        for name, b in SCENARIO_BOUNDS.items():
+            if name == "duration":
+                continue
+            if name.endswith(("_time", "_onset")):
+                fields[name] = float(rng.uniform(0.0, duration))
+            else:
+                fields[name] = _uniform_in(rng, b, 1.0)
+        kw["scenario"] = TruckScenario(name="fuzz", **fields)
+    if rng.uniform() < 0.5:
+        names = list(PARAM_BOUNDS)
+        picks = rng.choice(len(names), size=int(rng.integers(1, 4)), replace=False)
+        over = {names[j]: _uniform_in(rng, PARAM_BOUNDS[names[j]], 1.0) for j in picks}
+        mu = over.pop("mu", None)
+        kw["params"] = over
+        if mu is not None:
+            kw["nominal_params"] = {"mu": mu}
+    return kw
 
 
 __doc__ = (

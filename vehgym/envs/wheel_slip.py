@@ -461,13 +461,12 @@ class WheelSlipEnv(RenderMixin, gym.Env):
             )
         half = model == "half-car"
         pcls = HalfCarParams if half else QuarterCarParams
-        true_p = coerce_dataclass(ENV_ID, params, pcls, pcls(actuator=act), "params")
+        bounds = HALF_CAR_PARAM_BOUNDS if half else QUARTER_CAR_PARAM_BOUNDS
+        true_p = coerce_dataclass(ENV_ID, params, pcls, pcls(actuator=act), "params", bounds)
         if params is None or isinstance(params, dict) and "actuator" not in params:
             true_p = true_p.replace(actuator=act)
-        nominal_p = coerce_dataclass(ENV_ID, nominal_params, pcls, true_p, "nominal_params")
-        bounds = HALF_CAR_PARAM_BOUNDS if half else QUARTER_CAR_PARAM_BOUNDS
+        nominal_p = coerce_dataclass(ENV_ID, nominal_params, pcls, true_p, "nominal_params", bounds)
         for pp, what in ((true_p, "params"), (nominal_p, "nominal_params")):
-            check_bounds(f"{ENV_ID} {what}", pp, bounds)
             check_bounds(f"{ENV_ID} {what}.actuator", pp.actuator, ACTUATOR_BOUNDS)
         _check_substep(true_p, half, dt / n_substeps, dt, n_substeps)
         if (
@@ -841,6 +840,70 @@ _VALID_KWARGS = (
     "distance_weight",
     "accel_noise",
 )
+
+
+def fuzz_kwargs(rng: np.random.Generator) -> dict[str, Any]:
+    """Random ``gym.make`` kwargs inside the documented ranges (benchmarks/fuzz_envs.py and the
+    Hypothesis tests): model, actuator, road, speeds, costs, integration settings, a random or
+    fully random scenario and parameter overrides.  Draws that break a documented rule (e.g.
+    ``n_substeps`` too coarse for the drawn wheel inertia, a half car whose wheel would lift)
+    are refused with ``ValueError`` at construction."""
+    from .wheel_slip_scenarios import SURFACE_NAMES
+
+    half = bool(rng.uniform() < 0.4)
+    u_stop = float(rng.uniform(0.5, 5.0))
+    kw: dict[str, Any] = {
+        "model": "half-car" if half else "quarter-car",
+        "dt": float(rng.choice([0.002, 0.005, 0.01, 0.02])),
+        "n_substeps": int(rng.choice([8, 10, 20, 40, 80])),
+        "u_stop": u_stop,
+        "slip_weight": float(rng.uniform(0.0, 1.0)),
+        "distance_weight": float(rng.uniform(0.0, 1.0)),
+        "slip_scale": float(rng.uniform(0.01, 1.0)),
+        "nominal_surface": str(rng.choice(SURFACE_NAMES)),
+    }
+    r = rng.uniform()
+    if r < 0.3:
+        kw["actuator"] = "ideal"
+    elif r < 0.6:
+        kw["actuator"] = BrakeActuatorParams(
+            tau=float(rng.uniform(0.0, 0.2)),
+            rate_max=float(rng.choice([math.inf, rng.uniform(100.0, 1e5)])),
+            torque_max=float(rng.uniform(100.0, 10000.0)),
+        )
+    r = rng.uniform()
+    if r < 0.4:
+        kw["scenario"] = "random"
+    elif r < 0.6:
+        kw["scenario"] = str(rng.choice(["emergency", "paper", "mu-jump"]))
+    else:
+        n = int(rng.integers(1, 4))
+        d = np.sort(rng.uniform(0.5, 200.0, size=n - 1))
+        kw["scenario"] = WheelSlipScenario(
+            name="fuzz",
+            v0=float(rng.uniform(u_stop + 0.1, 50.0)),
+            surfaces=tuple(str(x) for x in rng.choice(SURFACE_NAMES, size=n)),
+            switch_distances=tuple(float(x) for x in d),
+            target_slip=float(rng.uniform(0.01, 0.99)),
+            driver_torque=float(rng.choice([math.inf, rng.uniform(0.0, 1e4)])),
+            driver_ramp_time=float(rng.uniform(0.0, 3.0)),
+            driver_onset=float(rng.uniform(0.0, 2.0)),
+            duration=float(rng.uniform(0.5, 60.0)),
+        )
+    if rng.uniform() < 0.3:
+        kw["surface"] = str(rng.choice(SURFACE_NAMES))
+    if rng.uniform() < 0.3:
+        kw["v0"] = float(rng.uniform(u_stop + 0.1, 50.0))
+    if rng.uniform() < 0.3:
+        kw["target_slip"] = float(rng.uniform(0.01, 0.99))
+    if rng.uniform() < 0.5:
+        bounds = HALF_CAR_PARAM_BOUNDS if half else QUARTER_CAR_PARAM_BOUNDS
+        names = list(bounds)
+        picks = rng.choice(len(names), size=int(rng.integers(1, 3)), replace=False)
+        kw["params"] = {
+            names[j]: float(rng.uniform(bounds[names[j]].low, bounds[names[j]].high)) for j in picks
+        }
+    return kw
 
 
 __doc__ = (

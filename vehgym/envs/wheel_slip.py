@@ -900,9 +900,12 @@ def fuzz_kwargs(rng: np.random.Generator) -> dict[str, Any]:
         bounds = HALF_CAR_PARAM_BOUNDS if half else QUARTER_CAR_PARAM_BOUNDS
         names = list(bounds)
         picks = rng.choice(len(names), size=int(rng.integers(1, 3)), replace=False)
-        kw["params"] = {
-            names[j]: float(rng.uniform(bounds[names[j]].low, bounds[names[j]].high)) for j in picks
-        }
+        params: dict[str, float] = {}
+        for j in picks:
+            lo, hi = bounds[names[j]].low, bounds[names[j]].high
+            assert lo is not None and hi is not None  # every parameter range is closed
+            params[names[j]] = float(rng.uniform(lo, hi))
+        kw["params"] = params
     return kw
 
 

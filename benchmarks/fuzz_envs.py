@@ -80,10 +80,9 @@ def fuzz_env(env_id: str, steps: int, seed: int = 0, max_episode_steps: int = 50
     }
     t0 = time.perf_counter()
     while counts["steps"] < steps:
-        kw = sample(rng)
         try:
-            env = gym.make(env_id, **kw)
-        except ValueError:
+            env = gym.make(env_id, **sample(rng))
+        except ValueError:  # a drawn combination the env (or its scenario) refuses, documented
             counts["refused_kwargs"] += 1
             continue
         space = env.observation_space

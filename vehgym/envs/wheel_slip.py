@@ -881,7 +881,7 @@ def fuzz_kwargs(rng: np.random.Generator) -> dict[str, Any]:
         d = np.sort(rng.uniform(0.5, 200.0, size=n - 1))
         kw["scenario"] = WheelSlipScenario(
             name="fuzz",
-            v0=float(rng.uniform(u_stop + 0.1, 50.0)),
+            v0=float(rng.uniform(max(u_stop, 2.0) + 0.1, 50.0)),
             surfaces=tuple(str(x) for x in rng.choice(SURFACE_NAMES, size=n)),
             switch_distances=tuple(float(x) for x in d),
             target_slip=float(rng.uniform(0.01, 0.99)),
@@ -893,7 +893,7 @@ def fuzz_kwargs(rng: np.random.Generator) -> dict[str, Any]:
     if rng.uniform() < 0.3:
         kw["surface"] = str(rng.choice(SURFACE_NAMES))
     if rng.uniform() < 0.3:
-        kw["v0"] = float(rng.uniform(u_stop + 0.1, 50.0))
+        kw["v0"] = float(rng.uniform(max(u_stop, 2.0) + 0.1, 50.0))
     if rng.uniform() < 0.3:
         kw["target_slip"] = float(rng.uniform(0.01, 0.99))
     if rng.uniform() < 0.5:

@@ -96,8 +96,8 @@ def test_action_map_documented_limits():
 @pytest.mark.parametrize(
     "kwargs,match",
     [
-        ({"params": {"m": -5.0}}, "m must be > 0"),
-        ({"nominal_params": {"mu": 0.0}}, "mu must be > 0"),
+        ({"params": {"m": -5.0}}, r"m must be in \[3000, 40000\] kg"),
+        ({"nominal_params": {"mu": 0.0}}, "mu must be in"),
         ({"params": {"mass": 1.0}}, "unknown argument"),
         ({"dt": 0.0}, "dt must be"),
         ({"scenario": "moon"}, "unknown scenario"),

@@ -108,7 +108,7 @@ def check_number(
         lo_s = "-inf" if low is None else _fmt(low)
         hi_s = "inf" if high is None else _fmt(high)
         interval = f"{'(' if low_open or low is None else '['}{lo_s}, {hi_s}{')' if high_open or high is None else ']'}"
-        u = f" {unit}" if unit else ""
+        u = f" {unit}" if unit and unit != "-" else ""
         raise ValueError(f"{owner}: {name} must be in {interval}{u}, got {value!r}")
     return v
 

@@ -62,8 +62,25 @@ def _bad_info(info: dict) -> int:
     return n
 
 
-def fuzz_env(env_id: str, steps: int, seed: int = 0, max_episode_steps: int = 5000) -> dict:
-    """Run ``steps`` random steps on ``env_id``; returns the counts."""
+def _progress_line(env_id: str, c: dict) -> str:
+    n_exc = sum(c["exceptions"].values())
+    return (
+        f"| {env_id} | {c['steps']} | {c['episodes']} | {c['refused_kwargs']} | {n_exc} | "
+        f"{c['nan_obs']} | {c['nan_reward']} | {c['nan_info']} | {c['out_of_space']} | "
+        f"{c.get('wall_s', round(time.perf_counter() - c['_t0'], 1))} |"
+    )
+
+
+def fuzz_env(
+    env_id: str,
+    steps: int,
+    seed: int = 0,
+    max_episode_steps: int = 5000,
+    progress_every: int = 0,
+) -> dict:
+    """Run ``steps`` random steps on ``env_id``; returns the counts.  With ``progress_every``,
+    prints the running counts (a table row, prefixed ``progress``) every that many steps, so an
+    interrupted run still reports how far it got."""
     import gymnasium as gym
 
     rng = np.random.default_rng(seed)
@@ -79,9 +96,15 @@ def fuzz_env(env_id: str, steps: int, seed: int = 0, max_episode_steps: int = 50
         "out_of_space": 0,
     }
     t0 = time.perf_counter()
+    counts["_t0"] = t0
+    next_report = progress_every
     while counts["steps"] < steps:
+        if progress_every and counts["steps"] >= next_report:
+            print("progress " + _progress_line(env_id, counts), flush=True)
+            next_report += progress_every
         try:
-            env = gym.make(env_id, **sample(rng))
+            kw = sample(rng)
+            env = gym.make(env_id, **kw)
         except ValueError:  # a drawn combination the env (or its scenario) refuses, documented
             counts["refused_kwargs"] += 1
             continue
@@ -109,10 +132,14 @@ def fuzz_env(env_id: str, steps: int, seed: int = 0, max_episode_steps: int = 50
                     counts["out_of_space"] += int(not space.contains(obs))
                     done = te or tr
         except Exception as e:  # noqa: BLE001 - counting every exception is the point
-            counts["exceptions"][f"{type(e).__name__}: {str(e)[:160]}"] += 1
+            msg = f"{type(e).__name__}: {str(e)[:160]}"
+            if not counts["exceptions"]:
+                print(f"first exception ({env_id}, kwargs {kw!r}): {msg}", flush=True)
+            counts["exceptions"][msg] += 1
         finally:
             env.close()
     counts["wall_s"] = round(time.perf_counter() - t0, 1)
+    del counts["_t0"]
     return counts
 
 
@@ -123,6 +150,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=1_000_000, help="env steps per env (10^6)")
     ap.add_argument("--env", action="append", help="env id (repeatable; default: all)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--progress", type=int, default=0, help="print the running counts every N steps (0: off)"
+    )
     args = ap.parse_args(argv)
     if args.steps < 1:
         ap.error("--steps must be >= 1")
@@ -137,15 +167,10 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|---|---|---|---|---|")
     bad = 0
     for env_id in ids:
-        c = fuzz_env(env_id, args.steps, args.seed)
+        c = fuzz_env(env_id, args.steps, args.seed, progress_every=args.progress)
         n_exc = sum(c["exceptions"].values())
         bad += n_exc + c["nan_obs"] + c["nan_reward"] + c["nan_info"] + c["out_of_space"]
-        print(
-            f"| {env_id} | {c['steps']} | {c['episodes']} | {c['refused_kwargs']} | {n_exc} | "
-            f"{c['nan_obs']} | {c['nan_reward']} | {c['nan_info']} | {c['out_of_space']} | "
-            f"{c['wall_s']} |",
-            flush=True,
-        )
+        print(_progress_line(env_id, c), flush=True)
         for msg, n in c["exceptions"].most_common(10):
             print(f"    {n} x {msg}")
     return 0 if bad == 0 else 1

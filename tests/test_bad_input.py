@@ -20,9 +20,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 import bad_input_probe  # noqa: E402
 
 CASES = bad_input_probe.cases()
+# The controller and CLI classes need every controller built and the CLIs' imports (tens of
+# seconds); tests/test_controller_misuse.py and tests/test_cli_errors.py cover them in CI, and
+# `python benchmarks/bad_input_probe.py` runs all 575 cases.
+ELSEWHERE = {
+    "controller fed a bad observation",
+    "controller misuse",
+    "evaluate.py bad argument",
+    "train.py bad argument",
+}
+HERE = [c for c in CASES if c.kind not in ELSEWHERE]
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.what for c in CASES])
+@pytest.mark.parametrize("case", HERE, ids=[c.what for c in HERE])
 def test_every_probed_bad_input_gets_a_clear_answer(case):
     ok, what = bad_input_probe.run_case(case)
     assert ok, f"[{case.kind}] {case.what}: {what}"

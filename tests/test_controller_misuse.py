@@ -42,6 +42,10 @@ def test_item3_non_finite_or_misshapen_observation_raises_before_the_law(bound, 
         ctrl.predict(bad)
     with pytest.raises(ValueError, match="shape"):
         ctrl.predict(obs[:-1])
+    with pytest.raises(ValueError, match="not a batch"):
+        ctrl.predict(obs[None, :])
+    with pytest.raises(ValueError, match="numeric"):
+        ctrl.predict("obs")
     assert ctrl.stats()["calls"] == calls  # the law never ran
     a, _ = ctrl.predict(obs)  # and the controller still works
     assert a.shape == env.action_space.shape and np.all(np.isfinite(a))

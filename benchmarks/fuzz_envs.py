@@ -67,7 +67,7 @@ def _progress_line(env_id: str, c: dict) -> str:
     return (
         f"| {env_id} | {c['steps']} | {c['episodes']} | {c['refused_kwargs']} | {n_exc} | "
         f"{c['nan_obs']} | {c['nan_reward']} | {c['nan_info']} | {c['out_of_space']} | "
-        f"{c.get('wall_s', round(time.perf_counter() - c['_t0'], 1))} |"
+        f"{c['wall_s'] if 'wall_s' in c else round(time.perf_counter() - c['_t0'], 1)} |"
     )
 
 

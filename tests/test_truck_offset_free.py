@@ -150,3 +150,20 @@ def test_second_instance_reuses_the_design_but_not_the_state():
         np.testing.assert_array_equal(acts[0], acts[1])
         obs = [e.step(u)[0] for e, u in zip(envs, acts, strict=True)]
     assert a.stats()["qp_n_solves"] == b.stats()["qp_n_solves"] == 30
+
+
+def test_vector_env_draws_the_same_sensor_noise_as_single_envs():
+    venv = gym.make_vec(
+        "TruckRollover-v0", num_envs=2, vectorization_mode="vector_entry_point", sensor_noise=1.0
+    )
+    singles = [gym.make("TruckRollover-v0", sensor_noise=1.0) for _ in range(2)]
+    ov, _ = venv.reset(seed=[7, 8])
+    os_ = [e.reset(seed=s)[0] for e, s in zip(singles, (7, 8), strict=True)]
+    np.testing.assert_array_equal(ov, np.stack(os_))
+    a = np.zeros((2, 3), np.float32)
+    for _ in range(5):
+        ov, *_ = venv.step(a)
+        os_ = [e.step(a[0])[0] for e in singles]
+        np.testing.assert_array_equal(ov, np.stack(os_))
+    assert np.any(ov[0] != ov[1])
+    venv.close()

@@ -173,6 +173,14 @@ from ._validation import (
     require,
 )
 from .wheel_slip_scenarios import WheelSlipScenario, make_scenario, surface_key, surface_params
+from .wheel_slip_step import (
+    TERMINAL_KEYS,
+    WheelSlipRows,
+    WheelSlipStepConfig,
+    info_keys,
+    observe_rows,
+    step_rows,
+)
 
 __all__ = [
     "WheelSlipEnv",
@@ -216,6 +224,7 @@ OBS_NAMES, _OBS_LOW, _OBS_HIGH = obs_layout("quarter-car")
 OBS_INDEX = {n: i for i, n in enumerate(OBS_NAMES)}
 HALF_CAR_OBS_NAMES = obs_layout("half-car")[0]
 LOCK_SLIP = 0.95  # slip at/above which a wheel counts as locked (info["wheel_locked"])
+_ROW0 = np.zeros(1, dtype=np.int64)  # the single env is row 0 of its step arrays
 _MODELS = ("quarter-car", "half-car")
 
 
@@ -511,18 +520,72 @@ class WheelSlipEnv(RenderMixin, gym.Env):
 
         self.scenario: WheelSlipScenario | None = None
         self._renderer = None
-        self._x = np.zeros(6 if half else 4)
-        self._k = 0
-        # per-episode state, set by reset()
-        self._pack_idx: tuple[int, ...] | None = None
-        self._lam: tuple[float, ...] = ()
-        self._prev_a: tuple[float, ...] = ()
-        self._accel = 0.0
-        self._drv = 0.0
+        # The step's arrays (one row: this env) and configuration, shared with the native
+        # vector env through the compiled step kernel (wheel_slip_step.py).
+        packed = (
+            wsm.pack_quarter_car(true_p, nominal_surface_p)
+            if not half
+            else wsm.pack_half_car(true_p, nominal_surface_p, nominal_surface_p)
+        )
+        self._rows = WheelSlipRows.zeros(1, self.n_wheels, len(packed))
+        self._step_cfg = WheelSlipStepConfig(
+            n_wheels=self.n_wheels,
+            dt=self.dt,
+            n_sub=self.n_substeps,
+            u_stop=self.u_stop,
+            slip_weight=self.slip_weight,
+            slip_scale=self.slip_scale,
+            distance_weight=self.distance_weight,
+            torque_max=self.torque_max,
+            R_e=self._R_e,
+            u_guard=self._u_guard,
+            lock_slip=LOCK_SLIP,
+            wheel_offsets=np.array(self._wheel_offsets + (0.0,) * (2 - self.n_wheels)),
+            obs_low=self._obs_low,
+            obs_high=self._obs_high,
+        )
+        self._info_keys = info_keys(self.wheel_suffixes)
         self._done = False
         self._history: deque = deque(maxlen=2000)  # render history, recorded in step
 
     # ------------------------------------------------------------------ helpers
+    # views of the step's row arrays (renderer, tests)
+    @property
+    def _x(self) -> np.ndarray:
+        return self._rows.X[0]
+
+    @property
+    def _k(self) -> int:
+        return int(self._rows.K[0])
+
+    @property
+    def _lam(self) -> tuple[float, ...]:
+        return self._slips()
+
+    @property
+    def _cmd(self) -> tuple[float, ...]:
+        return tuple(float(c) for c in self._rows.CMD[0])
+
+    @property
+    def _drv(self) -> float:
+        return float(self._rows.DRV[0, self._k])
+
+    @property
+    def _seg(self) -> int:
+        return int(self._rows.SEG[0])
+
+    def _packed(self) -> np.ndarray:
+        """Kernel parameters for every (front segment, rear segment) pair of this episode's road
+        (quarter car: shape (segments, 1, n))."""
+        segs, true = self._seg_params, self.model.true
+        if self.n_wheels == 1:
+            return np.stack([wsm.pack_quarter_car(true, s) for s in segs])[:, None, :]
+        return np.stack([np.stack([wsm.pack_half_car(true, f, r) for r in segs]) for f in segs])
+
+    def _info_dict(self, columns: np.ndarray, stopped: bool) -> dict[str, float]:
+        keys = self._info_keys if stopped else self._info_keys[: -len(TERMINAL_KEYS)]
+        return dict(zip(keys, columns[: len(keys)].tolist(), strict=True))
+
     @property
     def state(self) -> np.ndarray:
         """Copy of the true state: quarter car [u, ω, T_b, s]; half car [u, ω_f, ω_r, T_bf, T_br, s]
@@ -582,80 +645,6 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         den = u if u > self._u_guard else self._u_guard
         return tuple((u - self._R_e * w) / den for w in self._wheel_speeds())
 
-    def _pack(self):
-        """Packed kernel parameters for the road under the wheel(s) now (cached per surface)."""
-        s = self._x[-1]
-        sc = self._active_scenario()
-        idx = tuple(sc.surface_index(s + off) for off in self._wheel_offsets)
-        if idx != self._pack_idx:
-            self._pack_idx = idx
-            surf = [self._seg_params[i] for i in idx]
-            if self.n_wheels == 1:
-                self._p = wsm.pack_quarter_car(self.model.true, surf[0])
-            else:
-                self._p = wsm.pack_half_car(self.model.true, surf[0], surf[1])
-        return self._p
-
-    def _obs(self) -> np.ndarray:
-        Tm = self.torque_max
-        vals = [
-            self._x[0],
-            *self._wheel_speeds(),
-            *self._lam,
-            *(T / Tm for T in self._torques()),
-            *self._prev_a,
-            self._active_scenario().target_slip,
-            self._drv / Tm,
-            self._accel_obs,
-        ]
-        obs = np.array(vals, dtype=np.float32)
-        clipped = np.minimum(np.maximum(obs, self._obs_low), self._obs_high)
-        self._obs_clipped = int(np.count_nonzero(clipped != obs))
-        return clipped
-
-    def _info(self, n_clipped: int = 0) -> dict[str, float]:
-        x = self._x
-        lam = self._lam
-        tgt = self._active_scenario().target_slip
-        worst = max(lam)  # the wheel closest to locking
-        errs = [l - tgt for l in lam]
-        err = max(errs, key=abs)
-        ws = self._wheel_speeds()
-        Ts = self._torques()
-        info = {
-            "t": self.time,
-            "speed": float(x[0]),
-            "wheel_speed": float(ws[0]),
-            "wheel_speed_linear": float(ws[0] * self._R_e),
-            "slip": float(worst),
-            "target_slip": float(tgt),
-            "slip_ref": float(tgt),
-            "slip_error": float(err),
-            "wheel_locked": float(worst >= LOCK_SLIP),
-            "lock_time": float(self._lock_time),
-            "brake_torque": float(sum(Ts)),
-            "brake_torque_cmd": float(sum(self._cmd)),
-            "driver_torque": float(self._drv),
-            "distance": float(x[-1]),
-            "accel": float(self._accel),
-            "mu_peak": float(self._mu_peaks[self._seg]),
-            "surface_index": float(self._seg),
-            "ideal_distance": self._ideal,
-            "locked_distance": self._locked,
-            "stage_cost": float(self._last_cost),
-            "action_clipped": float(n_clipped),
-            "action_clipped_total": float(self._clipped_total),
-            "obs_clipped": float(self._obs_clipped),
-        }
-        if self.n_wheels == 2:
-            for j, sfx in enumerate(self.wheel_suffixes):
-                info["wheel_speed" + sfx] = float(ws[j])
-                info["slip" + sfx] = float(lam[j])
-                info["slip_error" + sfx] = float(errs[j])
-                info["brake_torque" + sfx] = float(Ts[j])
-                info["brake_torque_cmd" + sfx] = float(self._cmd[j])
-        return info
-
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -685,28 +674,27 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         g = self.model.true.g
         self._ideal = float(sc.ideal_distance(self.u_stop, g))
         self._locked = float(sc.locked_distance(self.u_stop, g))
-        self._k = 0
-        self._seg = 0
         if self.n_wheels == 1:
-            self._x = wsm.quarter_car_initial_state(sc.v0, self.model.true)
+            x0 = wsm.quarter_car_initial_state(sc.v0, self.model.true)
         else:
-            self._x = wsm.half_car_initial_state(sc.v0, self.model.true)
-        self._pack_idx = None
-        self._pack()
-        self._lam = self._slips()
-        self._prev_a = (-1.0,) * self.n_wheels
-        self._cmd = (0.0,) * self.n_wheels
-        self._accel = 0.0
-        self._accel_obs = 0.0
-        self._drv = float(sc.driver_demand(0.0, self.torque_max))
-        self._lock_time = 0.0
-        self._clipped_total = 0
-        self._last_cost = 0.0
-        obs = self._obs()
+            x0 = wsm.half_car_initial_state(sc.v0, self.model.true)
+        self._rows.start(
+            0,
+            x0,
+            self._packed(),
+            tuple(self._switch),
+            list(self._mu_peaks),
+            np.asarray(sc.driver_demand(np.arange(self._max_steps + 1) * self.dt, self.torque_max)),
+            float(sc.target_slip),
+            self._ideal,
+            self._locked,
+            self._max_steps,
+        )
+        obs, info = observe_rows(self._rows, _ROW0, self._step_cfg, len(self._info_keys))
         self._record_history()
         if self.render_mode == "human":
             self.render()
-        return obs, self._info()
+        return obs[0], self._info_dict(info[0], stopped=False)
 
     def step(self, action):
         if self.scenario is None:
@@ -716,66 +704,36 @@ class WheelSlipEnv(RenderMixin, gym.Env):
                 f"{ENV_ID}: the episode has ended (stopped or truncated at the scenario's end, "
                 f"t = {self.time:.2f} s); call reset()"
             )
-        a, n_clipped = check_action(ENV_ID, action, (self.n_wheels,))
-        self._clipped_total += n_clipped
-        half = self.torque_max * 0.5
-        x_old = self._x
-        p = self._pack()
-        # An anti-lock system only modulates the driver's brake demand down: the applied
-        # command is min(T_cmd, T_bD) (spec's rule T = min(driver demand, controller torque)),
-        # so no policy can brake earlier or harder than the driver asks.
-        demand = self._drv
-        if self.n_wheels == 1:
-            a0 = float(a[0])
-            self._prev_a = (a0,)
-            self._cmd = (min((a0 + 1.0) * half, demand),)
-            x = wsm.quarter_car_step_kernel(x_old, self._cmd[0], self.dt, self.n_substeps, p)
-        else:
-            self._prev_a = (float(a[0]), float(a[1]))
-            cmd = np.minimum((a + 1.0) * half, demand)
-            self._cmd = (float(cmd[0]), float(cmd[1]))
-            x = wsm.half_car_step_kernel(x_old, cmd, self.dt, self.n_substeps, p)
-        if not np.all(np.isfinite(x)):
-            raise FloatingPointError(
-                f"{ENV_ID}: plant state became non-finite at t = {self.time:.3f} s: {x}"
-            )
-        self._x = x
-        self._k += 1
-        self._accel = (x[0] - x_old[0]) / self.dt
-        self._accel_obs = self._accel
-        if self.accel_noise > 0.0:  # accelerometer noise on the observation only
-            self._accel_obs += self.accel_noise * float(self.np_random.standard_normal())
-        s_now = x[-1]
-        while self._seg < len(self._switch) and s_now >= self._switch[self._seg]:
-            self._seg += 1
-        self._drv = float(self.scenario.driver_demand(self._k * self.dt, self.torque_max))
-        lam = self._slips()
-        self._lam = lam
-        if max(lam) >= LOCK_SLIP:
-            self._lock_time += self.dt
-        tgt = self.scenario.target_slip
-        e2 = sum(((l - tgt) / self.slip_scale) ** 2 for l in lam) / self.n_wheels
-        ds = s_now - x_old[-1]
-        cost = self.slip_weight * e2 + self.distance_weight * ds
-        self._last_cost = cost
-        terminated = bool(x[0] < self.u_stop)
+        check_action(ENV_ID, action, (self.n_wheels,))  # shape, finiteness; the kernel clips
+        # An anti-lock system only modulates the driver's brake demand down: the kernel applies
+        # min(T_cmd, T_bD) (spec's rule T = min(driver demand, controller torque)), so no policy
+        # can brake earlier or harder than the driver asks.  The accelerometer noise (on the
+        # observation only) is drawn here, from this env's generator.
+        noise = None
+        if self.accel_noise > 0.0:
+            noise = np.array([self.accel_noise * float(self.np_random.standard_normal())])
+        obs, info, reward, term, trunc = step_rows(
+            self._rows,
+            np.asarray(action, dtype=np.float64)[None, :],
+            _ROW0,
+            self._step_cfg,
+            len(self._info_keys),
+            ENV_ID,
+            noise,
+        )
+        terminated, truncated = bool(term[0]), bool(trunc[0])
         # The env ends the episode at the scenario's duration itself (not only via TimeLimit).
-        truncated = not terminated and self._k >= self._max_steps
         self._done = terminated or truncated
-        obs = self._obs()
-        info = self._info(n_clipped)
-        if terminated:
-            du = x_old[0] - x[0]
-            frac = (x_old[0] - self.u_stop) / du if du > 0 else 1.0
-            frac = min(max(frac, 0.0), 1.0)
-            dist = float(x_old[-1] + frac * ds)
-            info["stopping_distance"] = dist
-            info["stopping_time"] = float((self._k - 1 + frac) * self.dt)
-            info["distance_ratio"] = dist / self._ideal
         self._record_history()
         if self.render_mode == "human":
             self.render()
-        return obs, float(-cost), terminated, truncated, info
+        return (
+            obs[0],
+            float(reward[0]),
+            terminated,
+            truncated,
+            self._info_dict(info[0], stopped=terminated),
+        )
 
     def _make_renderer(self):
         from .wheel_slip_render import WheelSlipRenderer

@@ -5,8 +5,9 @@ Each sub-env keeps a single :class:`~vehgym.envs.wheel_slip.WheelSlipEnv` for wh
 at a reset (argument validation, the scenario draw from its own generator, the road segments,
 the ideal and locked-wheel distances, the initial observation and info), so a sub-env starts
 exactly as a single env with the same seed does; its steps then run through the compiled step
-kernel ``wheel_slip_step.step_rows`` (road lookup, driver cap, plant, observation, cost,
-termination, truncation and ``info``, one loop over all active sub-envs).  With
+kernel ``wheel_slip_step.step_rows`` that the single env also uses (road lookup, driver cap,
+plant, observation, cost, termination, truncation and ``info``, one loop over all active
+sub-envs).  With
 ``accel_noise > 0`` each sub-env's noise is drawn from its own generator, in the single env's
 order.  ``tests/test_vector_envs.py`` checks that N sub-envs equal N single envs, step for step,
 across autoresets.
@@ -20,48 +21,11 @@ from typing import Any
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from ..models import wheel_slip as wsm
 from ._batch import BatchedVectorEnv
-from .wheel_slip import ENV_ID, LOCK_SLIP, WheelSlipEnv
-from .wheel_slip_step import (
-    TERMINAL_KEYS,
-    WheelSlipRows,
-    WheelSlipStepConfig,
-    info_keys,
-    step_rows,
-)
+from .wheel_slip import ENV_ID, WheelSlipEnv
+from .wheel_slip_step import TERMINAL_KEYS, WheelSlipRows, info_keys, step_rows
 
 __all__ = ["WheelSlipBatch", "WheelSlipVectorEnv"]
-
-
-def step_config(env: WheelSlipEnv) -> WheelSlipStepConfig:
-    """The step kernel's configuration of a (constructed) single env."""
-    return WheelSlipStepConfig(
-        n_wheels=env.n_wheels,
-        dt=env.dt,
-        n_sub=env.n_substeps,
-        u_stop=env.u_stop,
-        slip_weight=env.slip_weight,
-        slip_scale=env.slip_scale,
-        distance_weight=env.distance_weight,
-        torque_max=env.torque_max,
-        R_e=env._R_e,
-        u_guard=env._u_guard,
-        lock_slip=LOCK_SLIP,
-        wheel_offsets=np.array(env._wheel_offsets + (0.0,) * (2 - env.n_wheels)),
-        obs_low=env._obs_low,
-        obs_high=env._obs_high,
-    )
-
-
-def _packed_table(env: WheelSlipEnv) -> np.ndarray:
-    """Kernel parameters for every (front segment, rear segment) pair of the env's road."""
-    segs = env._seg_params
-    if env.n_wheels == 1:
-        return np.stack([wsm.pack_quarter_car(env.model.true, s) for s in segs])[:, None, :]
-    return np.stack(
-        [np.stack([wsm.pack_half_car(env.model.true, f, r) for r in segs]) for f in segs]
-    )
 
 
 class WheelSlipBatch:
@@ -91,16 +55,9 @@ class WheelSlipBatch:
             k for k in self._keys if k not in TERMINAL_KEYS
         )
         self._terminal_cols = [self._keys.index(k) for k in TERMINAL_KEYS]
-        self._cfg = step_config(e)
+        self._cfg = e._step_cfg
         self._noise = float(getattr(e, "accel_noise", 0.0))
-        surf = e.model.nominal_surface
-        packed = (
-            wsm.pack_quarter_car(e.model.true, surf)
-            if e.n_wheels == 1
-            else wsm.pack_half_car(e.model.true, surf, surf)
-        )
-        n_packed = len(packed)
-        self._rows = WheelSlipRows.zeros(n, e.n_wheels, n_packed)
+        self._rows = WheelSlipRows.zeros(n, e.n_wheels, e._rows.PT.shape[-1])
         self._obs = np.zeros((n, len(e.obs_names)), dtype=np.float32)
         self._info = np.zeros((n, len(self._keys)))
         self._stopped = np.zeros(n, dtype=bool)  # rows whose last step stopped (terminal info)
@@ -111,21 +68,9 @@ class WheelSlipBatch:
         for i, seed in zip(rows, seeds, strict=True):
             env = self._envs[i]
             obs, info = env.reset(seed=seed, options=options)
-            sc = env._active_scenario()
-            steps = env._max_steps
-            trunc = steps if self._time_limit is None else min(steps, self._time_limit)
-            self._rows.start(
-                i,
-                env.state,
-                _packed_table(env),
-                tuple(env._switch),
-                list(env._mu_peaks),
-                np.asarray(sc.driver_demand(np.arange(steps + 1) * env.dt, env.torque_max)),
-                float(sc.target_slip),
-                env._ideal,
-                env._locked,
-                trunc,
-            )
+            self._rows.copy_row(i, env._rows, 0)
+            if self._time_limit is not None:
+                self._rows.TRUNC_STEPS[i] = min(env._max_steps, self._time_limit)
             self._obs[i] = obs
             self._info[i] = [info.get(k, np.nan) for k in self._keys]
             self._stopped[i] = False

@@ -6,3 +6,27 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import vehgym  # noqa: E402,F401  (registers the env ids)
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+
+class _ZeroPolicy:
+    """The uncontrolled truck: zero action every step (SB3 predict signature)."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.zeros(3, dtype=np.float32), state
+
+
+@pytest.fixture(scope="session")
+def uncontrolled_paper_episode():
+    """TruckRollover-v0 paper scenario, no control, seed 0 (rolls over): one shared rollout."""
+    import gymnasium as gym
+
+    from vehgym.evaluation import rollout
+
+    env = gym.make("TruckRollover-v0")
+    try:
+        return rollout(env, _ZeroPolicy(), seed=0, policy_name="none")
+    finally:
+        env.close()

@@ -51,7 +51,11 @@ def test_small_run_writes_table_csv_json_and_plot(tmp_path, capsys):
         and "return_ci95" in by[("feedback", "random")]
     )
     assert len((folder / "episodes.csv").read_text().splitlines()) == 1 + 2 * 3
-    assert (folder / "paper.png").stat().st_size > 20_000
+    # every panel draws one colour per policy: none = C0, feedback = C1 (pixels, not file size)
+    from test_plots import colour_pixels
+
+    for c in ("C0", "C1"):
+        assert colour_pixels(folder / "paper.png", c) > 300, c  # measured: 453 and 8k+
 
 
 def test_off_paper_scenario_set_is_its_own_rows(tmp_path, capsys):

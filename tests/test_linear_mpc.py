@@ -8,6 +8,7 @@ optimisation is done with numpy least squares or scipy's SLSQP on those predicti
 from __future__ import annotations
 
 import dataclasses
+from array import array
 
 import numpy as np
 import pytest
@@ -539,7 +540,12 @@ def test_forced_failure_uses_shifted_plan_then_holds(backend, monkeypatch):
     st = mpc.stats()
     assert st["n_status_nan_solution"] == 1 and st["n_status_solver_error"] == 1
     assert all(isinstance(v, (int, float)) for v in st.values())
-    assert st["solve_ms_p50"] <= st["solve_ms_p99"] <= st["solve_ms_max"]
+    # the timing keys are the percentiles of the recorded solve times (known times planted)
+    mpc._times = array("d", [1e-3, 2e-3, 3e-3, 4e-3, 0.1])
+    st = mpc.stats()
+    assert st["solve_ms_p50"] == pytest.approx(3.0) and st["solve_ms_max"] == pytest.approx(100.0)
+    assert st["solve_ms_p99"] == pytest.approx(4.0 + 0.96 * 96.0)
+    assert st["solve_ms_mean"] == pytest.approx(22.0)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -76,7 +76,7 @@ def test_law_matches_exact_qp_wherever_it_answers(paper):
         size=(1000, lo.size)
     ) * 0.02 * (hi - lo)
     near[:, b:] = held_out[rng.integers(0, len(held_out), 1000)][:, b:]
-    coverage = {}
+    coverage, answered_n = {}, {}
     for name, pts in (
         ("paper closed loop", closed_loop),
         ("held-out closed loop", held_out),
@@ -93,11 +93,15 @@ def test_law_matches_exact_qp_wherever_it_answers(paper):
             assert flag > 0
             worst = max(worst, float(np.max(np.abs(du - z[:nu]))))
         coverage[name] = answered / len(pts)
+        answered_n[name] = answered
         assert worst <= 1e-6, (name, worst)
-    print("explicit MPC coverage:", coverage)
     assert coverage["paper closed loop"] == 1.0
+    # measured 2026-12-14: held-out 0.977, near 0.921, box 0.158 (the box spans far more than
+    # the closed loop visits); the bounds leave a margin and make the exactness check above
+    # run on at least 100 answered points of every set.
     assert coverage["held-out closed loop"] >= 0.9
-    assert len(box) + len(near) >= 1000
+    assert coverage["near"] >= 0.8
+    assert min(answered_n.values()) >= 100, answered_n
 
 
 def test_outside_the_regions_the_fallback_answers_and_is_counted(paper):

@@ -37,19 +37,17 @@ def test_observation_preview_comes_from_the_scenario():
     assert pv["delta_f"][50] == pytest.approx(math.radians(10))
 
 
-def test_termination_charges_remaining_steps_and_truncation_comes_from_time_limit():
-    env = gym.make("TruckRollover-v0")
-    env.reset(seed=0)
-    total, k = 0.0, 0
-    while True:
-        _, r, term, trunc, info = env.step(np.zeros(3))
-        total += r
-        k += 1
-        if term or trunc:
-            break
-    assert term and not trunc and info["rollover"] == 1.0
+def test_termination_charges_remaining_steps_and_truncation_comes_from_time_limit(
+    uncontrolled_paper_episode,
+):
+    tr = uncontrolled_paper_episode.trajectory
+    k = tr["t"].size
+    assert tr["rollover"][-1] == 1.0 and k < 750
+    # the rollover step: its own capped cost and lift penalty, plus the maximum per-step
+    # penalty (cost cap 5 + lift 1) for each of the 750 - k steps that will not happen
     remaining = 750 - k
-    assert r <= -env.unwrapped.cost.max_step_penalty * remaining
+    own = -min(tr["stage_cost"][-1] / 100.0, 5.0) - 1.0
+    assert tr["reward"][-1] == pytest.approx(own - 6.0 * remaining, rel=1e-12)
     # a controlled truck survives and is truncated at 15 s by max_episode_steps
     env = gym.make("TruckRollover-v0")
     ctrl = make("feedback", env)

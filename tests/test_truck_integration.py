@@ -1,4 +1,8 @@
-"""The env's RK4 (1 ms sub-steps) against scipy's Radau at rtol 1e-9 on the same equations."""
+"""The env's RK4 (1 ms sub-steps) against scipy's Radau at rtol 1e-9 on the same equations.
+
+Bounds are 10x the measured max relative state errors (2.3e-7 paper, 1.7e-11 benign, 2.7e-5
+benign with hard switching brakes; measured 2026-12-14), so an integrator that is merely
+first- or second-order accurate (e.g. wrong RK4 weights: ~1e-4) fails."""
 
 import gymnasium as gym
 import numpy as np
@@ -51,12 +55,12 @@ def _radau(x0, ds, us, P, dt):
 
 
 @pytest.mark.parametrize(
-    "scenario,steps,random_actions",
-    [("paper", None, False), ("benign", 400, False), ("benign", 200, True)],
+    "scenario,steps,random_actions,bound",
+    [("paper", None, False, 2.3e-6), ("benign", 400, False, 1.7e-10), ("benign", 200, True, 2.7e-4)],
 )
-def test_rk4_matches_radau(scenario, steps, random_actions):
+def test_rk4_matches_radau(scenario, steps, random_actions, bound):
     xs, ds, us, P, dt = _env_trajectory(scenario, steps, random_actions)
     ref = _radau(xs[0], ds, us, P, dt)
     scale = np.maximum(np.max(np.abs(ref), axis=0), 1.0)
     rel = np.max(np.abs(xs - ref) / scale)
-    assert rel <= 1e-3, f"max relative state error {rel:.2e}"
+    assert rel <= bound, f"max relative state error {rel:.2e} > {bound:.1e}"

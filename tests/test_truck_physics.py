@@ -88,22 +88,14 @@ def test_positive_steer_turns_left_and_rolls_body_outward():
     assert fz[1] > fz[0] and fz[3] > fz[2]  # outer (right) wheels carry more load
 
 
-def test_uncontrolled_paper_scenario_lifts_wheels_after_the_steer_step():
-    env = gym.make("TruckRollover-v0")
-    env.reset(seed=0)
-    ltr, t = [], []
-    while True:
-        _, _, term, trunc, info = env.step(np.zeros(3))
-        ltr.append(info["ltr"])
-        t.append(info["t"])
-        if term or trunc:
-            break
-    ltr, t = np.abs(np.array(ltr)), np.array(t)
-    assert term and info["rollover"] == 1.0  # Fig. 5: one side's tires off the ground
+def test_uncontrolled_paper_scenario_lifts_wheels_after_the_steer_step(uncontrolled_paper_episode):
+    tr = uncontrolled_paper_episode.trajectory
+    ltr, t = np.abs(tr["ltr"]), tr["t"]
+    assert tr["rollover"][-1] == 1.0  # Fig. 5: one side's tires off the ground
     assert np.max(ltr[t < 2.0]) < 0.2  # nothing happens before the steer step
     first = t[np.argmax(ltr >= 1.0)]
     assert 2.0 < first < 3.0
-    assert info["yaw_rate"] > info["yaw_rate_limit"]  # yaw stability lost too
+    assert tr["yaw_rate"][-1] > tr["yaw_rate_limit"][-1]  # yaw stability lost too
 
 
 def test_linear_model_total_mass_reproduces_printed_equations():

@@ -99,10 +99,12 @@ def test_reward_terms_and_termination_info():
     ctrl = baselines.make("pid", env)
     obs, info = env.reset(seed=0)
     assert info["ideal_distance"] < info["locked_distance"]
-    ret, term = 0.0, False
+    ret, term, s_prev = 0.0, False, info["distance"]
     while not term:
         obs, r, term, trunc, info = env.step(ctrl.predict(obs)[0])
-        assert r <= 0.0
+        # slip_weight 0, distance_weight 1: the reward is minus the metres of this step
+        assert r == pytest.approx(-(info["distance"] - s_prev), rel=1e-12, abs=1e-15)
+        s_prev = info["distance"]
         assert not trunc
         ret += r
         if not term:

@@ -1,0 +1,206 @@
+"""Every reward term and every termination mode of TruckRollover-v0 and WheelSlip-v0 on
+constructed transitions, against hand-computed values (the env docstrings and specs: truck
+spec §3.4 Eq. 23 and §3.5 band 0.8, wheel-slip spec §3, §8.1)."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from vehgym.envs.truck_cost import TruckCostWeights
+
+DEG = math.pi / 180.0
+
+
+def F32(v: float) -> float:
+    """The value an action entry really has (actions are float32)."""
+    return float(np.float32(v))
+
+
+# ----------------------------------------------------------------------------- truck cost
+def test_truck_stage_cost_terms_by_hand():
+    """S_q = diag(1, 10), S_r = diag(0.1, 1e-8, 1e-8) (spec §3.4 guess), R_u on ρ 1e-8, LTR band
+    0.8 with weight 1000 (spec §3.5)."""
+    c = TruckCostWeights()
+    assert (c.q_y, c.q_ltr, c.r_delta_r, c.r_rho, c.u_rho) == (1.0, 10.0, 0.1, 1e-8, 1e-8)
+    assert c.ltr_band == 0.8 and c.band_weight == 1000.0
+    assert c.stage_cost(2.0, 0.0, 0.0, 0.0, 0.0) == 4.0
+    assert c.stage_cost(0.0, 0.5, 0.0, 0.0, 0.0) == pytest.approx(2.5)
+    assert c.stage_cost(0.0, 0.0, 0.1, 0.0, 0.0) == pytest.approx(1e-3)
+    assert c.stage_cost(0.0, 0.0, 0.0, 1000.0, -2000.0) == pytest.approx(0.05)
+    assert c.stage_cost(0.0, 0.0, 0.0, 0.0, 0.0, 3000.0, 4000.0) == pytest.approx(0.25)
+    # band: nothing up to 0.8, then 1000 (|LTR| − 0.8)², both signs
+    assert c.stage_cost(0.0, 0.79, 0, 0, 0) == pytest.approx(10 * 0.79**2)
+    assert c.stage_cost(0.0, 0.9, 0, 0, 0) == pytest.approx(10 * 0.81 + 1000 * 0.01)
+    assert c.stage_cost(0.0, -0.9, 0, 0, 0) == pytest.approx(10 * 0.81 + 1000 * 0.01)
+    total = c.stage_cost(2.0, 0.9, 0.1, 1000.0, 0.0, 1000.0, 0.0)
+    assert total == pytest.approx(4 + 8.1 + 1e-3 + 0.01 + 0.01 + 10.0)
+    assert c.max_step_penalty == 6.0
+
+
+def _truck(**kw):
+    env = gym.make("TruckRollover-v0", **kw)
+    env.reset(seed=0)
+    return env, env.unwrapped
+
+
+def _step(env, a):
+    return env.step(np.asarray(a, dtype=np.float32))
+
+
+def test_truck_reward_charges_moves_and_brake_levels_on_a_constructed_transition():
+    """Two steps from rest: the move terms use the change of the physical inputs (rad, and
+    N for ρ = T_b / r_w), the brake term the level (20 kN m full scale, r_w = 0.5 m)."""
+    env, u = _truck()
+    _, r1, *_, i1 = _step(env, [0.2, 0.3, -1.0])
+    move1 = 0.1 * (F32(0.2) * 15 * DEG) ** 2 + 1e-8 * (F32(0.3) * 40000.0) ** 2
+    level1 = 1e-8 * (F32(0.3) * 40000.0) ** 2
+    track1 = i1["lateral_error"] ** 2 + 10 * i1["ltr"] ** 2
+    assert i1["stage_cost"] == pytest.approx(track1 + move1 + level1, rel=1e-9)
+    assert r1 == pytest.approx(-(track1 + move1 + level1) / 100.0, rel=1e-9)
+    _, r2, *_, i2 = _step(env, [-0.1, 0.5, 0.4])
+    d_rl, d_rr = (F32(0.5) - F32(0.3)) * 40000.0, F32(0.4) * 40000.0  # ≈ 8000 N, 16000 N
+    move2 = 0.1 * ((F32(-0.1) - F32(0.2)) * 15 * DEG) ** 2 + 1e-8 * (d_rl**2 + d_rr**2)
+    level2 = 1e-8 * ((F32(0.5) * 40000.0) ** 2 + (F32(0.4) * 40000.0) ** 2)
+    track2 = i2["lateral_error"] ** 2 + 10 * i2["ltr"] ** 2
+    assert abs(i2["ltr"]) < 0.8
+    assert r2 == pytest.approx(-(track2 + move2 + level2) / 100.0, rel=1e-9)
+
+
+def test_truck_reward_band_cap_and_lift_penalty_on_constructed_states():
+    env, u = _truck()
+    u._x[0, 6] = 0.12  # rolled: LTR above the 0.8 band
+    _, r, term, _, i = _step(env, [0, -1, -1])
+    assert 0.8 < abs(i["ltr"]) < 1.0 and not term and i["side_lifted"] == 0.0
+    cost = i["lateral_error"] ** 2 + 10 * i["ltr"] ** 2 + 1000 * (abs(i["ltr"]) - 0.8) ** 2
+    assert r == pytest.approx(-cost / 100.0, rel=1e-9)
+    # a lifted side: capped cost plus the 1 / step lift penalty, not yet a rollover
+    env, u = _truck()
+    u._x[0, 6], u._x[0, 7] = 0.2, 0.5
+    _, r, term, _, i = _step(env, [0, -1, -1])
+    assert i["side_lifted"] == 1.0 and not term and i["lift_time"] == pytest.approx(0.02)
+    cost = i["lateral_error"] ** 2 + 10 * i["ltr"] ** 2 + 1000 * (abs(i["ltr"]) - 0.8) ** 2
+    assert r == pytest.approx(-min(cost / 100.0, 5.0) - 1.0, rel=1e-9)
+    # a 25 m lateral error costs 625 / 100 = 6.25 per step: capped at 5
+    env, u = _truck()
+    u._x[0, 3] = 25.0
+    _, r, term, _, i = _step(env, [0, -1, -1])
+    assert not term and r == -5.0
+
+
+# ----------------------------------------------------------------------------- truck ends
+def test_rollover_is_half_a_second_of_continuous_lift_not_the_first_lift(
+    uncontrolled_paper_episode,
+):
+    tr = uncontrolled_paper_episode.trajectory
+    lifted = tr["side_lifted"] > 0
+    n = lifted.size
+    assert tr["rollover"][-1] == 1.0 and np.all(tr["rollover"][:-1] == 0.0)
+    # the last uninterrupted run of lifted steps ends the episode after exactly 0.5 s = 25 steps
+    start = n - 1
+    while start > 0 and lifted[start - 1]:
+        start -= 1
+    assert np.all(lifted[start:]) and n - start == 25
+    assert tr["lift_time"][start] == pytest.approx(0.02)
+    assert tr["lift_time"][-1] == pytest.approx(0.5)
+    first = int(np.argmax(lifted))
+    assert tr["rollover"][first] == 0.0  # the first lift alone does not end the episode
+    # the termination step is charged for every remaining step at the maximum per-step penalty
+    cost = tr["stage_cost"][-1]
+    remaining = 750 - n
+    assert tr["reward"][-1] == pytest.approx(-min(cost / 100, 5.0) - 1.0 - 6.0 * remaining)
+
+
+def test_rollover_lift_time_is_configurable():
+    env, u = _truck(rollover_lift_time=0.0)
+    u._x[0, 6], u._x[0, 7] = 0.2, 0.5
+    _, r, term, _, i = _step(env, [0, -1, -1])
+    assert term and i["rollover"] == 1.0 and i["side_lifted"] == 1.0
+    assert r == pytest.approx(-5.0 - 1.0 - 6.0 * 749)
+
+
+@pytest.mark.parametrize("offset,departs", [(30.5, True), (29.5, False), (-30.5, True)])
+def test_road_departure_beyond_30_m(offset, departs):
+    env, u = _truck()
+    u._x[0, 3] = offset  # Y_ref = 0 before 0.5 s
+    _, r, term, _, i = _step(env, [0, -1, -1])
+    assert term == departs and i["road_departure"] == float(departs)
+    assert i["rollover"] == 0.0 and i["stalled"] == 0.0
+    if departs:
+        assert r == pytest.approx(-5.0 - 6.0 * 749)
+
+
+@pytest.mark.parametrize("speed,stalls", [(1.5, True), (3.0, False)])
+def test_stall_below_2_m_per_s(speed, stalls):
+    env, u = _truck()
+    u._x[0, 0] = speed
+    u._x[0, 8:12] = speed / 0.5
+    _, _, term, _, i = _step(env, [0, -1, -1])
+    assert i["speed"] < 2.0 if stalls else i["speed"] > 2.0
+    assert term == stalls and i["stalled"] == float(stalls)
+    assert i["rollover"] == 0.0 and i["road_departure"] == 0.0
+
+
+# ----------------------------------------------------------------------------- wheel slip
+def test_wheel_slip_reward_is_squared_scaled_slip_error_plus_distance():
+    """cost = 0.01 ((λ − λ_d)/0.1)² + 0.1 Δs (WheelSlip-v0 docstring), reward = −cost."""
+    env = gym.make("WheelSlip-v0")
+    _, info = env.reset(seed=0)
+    s_prev = info["distance"]
+    seen = []
+    for a in [1.0] * 12:  # full brake: the slip passes the target and grows toward lock
+        _, r, term, _, info = env.step(np.array([a], np.float32))
+        e = info["slip"] - 0.1
+        ds = info["distance"] - s_prev
+        s_prev = info["distance"]
+        assert r == pytest.approx(-(0.01 * (e / 0.1) ** 2 + 0.1 * ds), rel=1e-12, abs=1e-15)
+        seen.append(abs(e))
+    assert max(seen) > 0.15 and min(seen) < 0.05  # both sides of |e| = 0.1, where e² = |e|
+
+
+def test_half_car_slip_term_is_the_mean_over_wheels():
+    env = gym.make("WheelSlip-v0", model="half-car")
+    _, info = env.reset(seed=0)
+    s_prev = info["distance"]
+    gap = 0.0
+    for a in [[1.0, -1.0]] * 8:  # front braked hard, rear released
+        _, r, _, _, info = env.step(np.array(a, np.float32))
+        ef, er = info["slip_front"] - 0.1, info["slip_rear"] - 0.1
+        ds = info["distance"] - s_prev
+        s_prev = info["distance"]
+        gap = max(gap, abs(ef - er))
+        expected = 0.01 * 0.5 * ((ef / 0.1) ** 2 + (er / 0.1) ** 2) + 0.1 * ds
+        assert r == pytest.approx(-expected, rel=1e-12)
+    assert gap > 0.05  # the two wheels really differ (mean ≠ either wheel)
+
+
+def test_wheel_slip_locked_wheel_is_flagged_but_does_not_end_the_episode():
+    env = gym.make("WheelSlip-v0", actuator="ideal")
+    env.reset(seed=0)
+    u = env.unwrapped
+    u._x = np.array([15.0, 0.0, 3000.0, 0.0])  # wheel stopped, full torque
+    _, _, term, _, info = env.step(np.array([1.0], np.float32))
+    assert info["slip"] >= 0.95 and info["wheel_locked"] == 1.0
+    assert info["lock_time"] == pytest.approx(0.01)
+    assert not term
+
+
+@pytest.mark.parametrize("speed,stops", [(2.05, True), (2.6, False)])
+def test_wheel_slip_terminates_when_the_vehicle_stops_below_u_stop(speed, stops):
+    env = gym.make("WheelSlip-v0", actuator="ideal")
+    env.reset(seed=0)
+    u = env.unwrapped
+    u._x = np.array([speed, 0.0, 3000.0, 40.0])  # locked, 40 m travelled
+    _, _, term, _, info = env.step(np.array([1.0], np.float32))
+    assert term == stops and (info["speed"] < 2.0) == stops
+    if stops:
+        # stopping distance interpolated to the instant u = 2 m/s
+        frac = (speed - 2.0) / (speed - info["speed"])
+        assert info["stopping_distance"] == pytest.approx(40.0 + frac * (info["distance"] - 40.0))
+        assert info["stopping_time"] == pytest.approx(frac * 0.01)
+        assert info["distance_ratio"] == pytest.approx(
+            info["stopping_distance"] / info["ideal_distance"]
+        )
+    else:
+        assert "stopping_distance" not in info

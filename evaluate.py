@@ -4,7 +4,8 @@
 With no arguments: every registered env, every reference controller of that env, the paper
 scenario (seed 0) and ``--seeds`` randomized scenarios; prints one table per env and writes
 ``<out>/<env>/episodes.csv``, ``summary.json`` and ``paper.png`` (time histories like the source
-paper's figures).
+paper's figures).  TruckRollover-v0 also runs the "dbc" scenario (paper manoeuvre at μ = 0.5,
+seed 0, ``dbc.png``), where the differential braking engages.
 
 Examples::
 
@@ -49,7 +50,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
         "--seeds",
         type=int,
         default=20,
-        help="number of randomized-scenario seeds (default 20; 0 = paper only)",
+        help="number of randomized-scenario seeds (default 20; 0 = the fixed scenarios only: paper, and dbc for TruckRollover-v0)",
     )
     p.add_argument(
         "--seed-offset",
@@ -288,7 +289,7 @@ def _identical_to(episodes) -> dict[str, str]:
     return same
 
 
-def plot_paper(env_id: str, episodes, path: Path) -> None:
+def plot_paper(env_id: str, episodes, path: Path, title: str = "paper scenario") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -357,10 +358,22 @@ def plot_paper(env_id: str, episodes, path: Path) -> None:
     for ax in axes[-2:]:
         ax.set_xlabel("t [s]")
     axes[0].legend(fontsize=7)
-    fig.suptitle(f"{env_id}: paper scenario")
+    fig.suptitle(f"{env_id}: {title}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+# Extra deterministic scenarios per env, run after "paper" (seed 0): name -> (env kwargs,
+# {policy left out: why}).  TruckRollover-v0 "dbc": the paper manoeuvre at μ = 0.5, where the
+# differential braking engages (README "Differential braking").
+def _extra_scenarios(env_id: str) -> dict[str, tuple[dict, dict[str, str]]]:
+    if env_id == "TruckRollover-v0":
+        from vehgym.envs.truck_scenarios import SCENARIO_ENV_KWARGS
+
+        skip = {"empc": "explicit laws are stored for the nominal mu = 1 only"}
+        return {"dbc": (SCENARIO_ENV_KWARGS["dbc"], skip)}
+    return {}
 
 
 def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
@@ -416,7 +429,15 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
             scenario="random-clothoid",
             progress=not args.quiet,
         )
-    rows = summarize(paper) + summarize(rand) + summarize(off)
+    extra = []
+    for scen, (kwargs, skip) in _extra_scenarios(env_id).items():
+        run = {k: v for k, v in policies.items() if k not in skip}
+        for k in set(policies) & set(skip):
+            print(f"{env_id} [{scen}]: {k} left out ({skip[k]})")
+        eps = evaluate(env_id, run, seeds=[0], scenario=scen, env_kwargs=kwargs, progress=False)
+        extra.append((scen, eps))
+    fixed = [e for _, eps in extra for e in eps]
+    rows = summarize(paper) + summarize(fixed) + summarize(rand) + summarize(off)
     cols = [
         c
         for c in rows[0]
@@ -454,7 +475,7 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
         keys = ["policy", "scenario", "seed", *paper[0].metrics]
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
-        for ep in paper + rand + off:
+        for ep in paper + fixed + rand + off:
             w.writerow(
                 {"policy": ep.policy, "scenario": ep.scenario, "seed": ep.seed, **ep.metrics}
             )
@@ -465,6 +486,9 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
         first = next((ep.scenario for ep in paper if ep.scenario != "formation"), None)
         if first is not None:
             plot_paper(env_id, [ep for ep in paper if ep.scenario == first], out / "paper.png")
+        for scen, eps in extra:
+            if eps:
+                plot_paper(env_id, eps, out / f"{scen}.png", title=f"{scen} scenario")
         if env_id == "TruckRollover-v0" and {"mpc", "empc"} <= set(policies):
             from vehgym.plots.truck_empc import paper_figures
 

@@ -241,8 +241,10 @@ def test_ltr_eq14_with_roll_acceleration_on_a_constructed_state():
     dx, a = _deriv(x, d=d)
     a_y = dx[1] + 15.0 * 0.35
     phi_dd = dx[7]
-    ltr = 2 * (200e3 * 0.3 + 1064e3 * 0.1 + 0.53 * M_U * (a_y - 1.15 * phi_dd)) / (
-        14193.0 * 9.81 * 1.86
+    ltr = (
+        2
+        * (200e3 * 0.3 + 1064e3 * 0.1 + 0.53 * M_U * (a_y - 1.15 * phi_dd))
+        / (14193.0 * 9.81 * 1.86)
     )
     assert a[A["ltr_dynamic"]] == pytest.approx(ltr, rel=1e-10)
     assert a[A["a_y"]] == pytest.approx(a_y, rel=1e-12)
@@ -315,10 +317,13 @@ def test_curved_tire_branch_evaluates_forces_at_the_suspension_split():
         return fz * math.sin(1.3 * math.atan(bx - 0.4 * (bx - math.atan(bx))))
 
     l_s = 2 * (200e3 * 0.2 + 1064e3 * 0.06) / mgt
-    loads = lambda ltr: [FZ_FRONT * (1 - ltr), FZ_FRONT * (1 + ltr)] + [  # noqa: E731
-        FZ_REAR * (1 - ltr),
-        FZ_REAR * (1 + ltr),
-    ]
+    loads = lambda ltr: (
+        [FZ_FRONT * (1 - ltr), FZ_FRONT * (1 + ltr)]
+        + [  # noqa: E731
+            FZ_REAR * (1 - ltr),
+            FZ_REAR * (1 + ltr),
+        ]
+    )
     Bs = [By_f, By_f, By_r, By_r]
     als = [af, af, ar, ar]
     sfy1 = sum(mf(al, B, fz) for al, B, fz in zip(als, Bs, loads(l_s), strict=True))

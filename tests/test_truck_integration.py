@@ -56,7 +56,11 @@ def _radau(x0, ds, us, P, dt):
 
 @pytest.mark.parametrize(
     "scenario,steps,random_actions,bound",
-    [("paper", None, False, 2.3e-6), ("benign", 400, False, 1.7e-10), ("benign", 200, True, 2.7e-4)],
+    [
+        ("paper", None, False, 2.3e-6),
+        ("benign", 400, False, 1.7e-10),
+        ("benign", 200, True, 2.7e-4),
+    ],
 )
 def test_rk4_matches_radau(scenario, steps, random_actions, bound):
     xs, ds, us, P, dt = _env_trajectory(scenario, steps, random_actions)

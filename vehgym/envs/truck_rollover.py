@@ -98,8 +98,9 @@ param_randomization=0.0, sensor_noise=0.0, cost=None, preview_horizon=1.5, previ
 delta_r_max_deg=15.0, brake_torque_max=20000.0, rollover_lift_time=0.5,
 max_lateral_error=30.0, max_substep=1e-3, render_mode=None)``
 
-* ``scenario``: ``"paper"``, ``"benign"``, ``"random"`` (redrawn at every reset from
-  ``np_random``) or a :class:`~vehgym.envs.truck_scenarios.TruckScenario`.
+* ``scenario``: ``"paper"``, ``"benign"``, ``"dbc"`` (paper manoeuvre at μ = 0.5; pass
+  ``nominal_params={"mu": 0.5}`` so controllers know the road), ``"random"`` (redrawn at every
+  reset from ``np_random``) or a :class:`~vehgym.envs.truck_scenarios.TruckScenario`.
 * ``params`` / ``nominal_params``: :class:`~vehgym.models.truck_params.TruckParams` or a dict of
   overrides for the true plant / what controllers see (default: equal).
 * ``param_randomization``: ε ≥ 0; at each reset m_s, h, I_xx, k_φ, C_f, C_r of the true plant are
@@ -139,7 +140,7 @@ from ._validation import (
     require,
 )
 from .truck_cost import TruckCostWeights
-from .truck_scenarios import TruckScenario, make_scenario
+from .truck_scenarios import SCENARIOS, TruckScenario, make_scenario
 from .truck_step import INFO_KEYS, TruckRows, TruckStepConfig, observe_rows, step_rows
 
 __all__ = ["TruckRolloverEnv", "OBS_NAMES", "OBS_INDEX", "SENSOR_NOISE_STD"]
@@ -292,10 +293,10 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         max_substep = check_number(ENV_ID, "max_substep", max_substep, 1e-4, 1e-3, unit="s")
         noise_std = _sensor_noise_std(sensor_noise)
         if isinstance(scenario, str):
-            check_choice(ENV_ID, "scenario", scenario, ["paper", "benign", "random"])
+            check_choice(ENV_ID, "scenario", scenario, sorted(SCENARIOS))
         elif not isinstance(scenario, TruckScenario):
             raise ValueError(
-                f"{ENV_ID}: scenario must be 'paper', 'benign', 'random' or a TruckScenario, "
+                f"{ENV_ID}: scenario must be one of {sorted(SCENARIOS)} or a TruckScenario, "
                 f"got {type(scenario).__name__}"
             )
         # The true road adhesion is a property of the scenario (TruckScenario.mu; "random" draws

@@ -10,6 +10,12 @@ driver steer step from 2 s (A16), 15 s.
 
 ``"random"``: a family around the paper case for training, every draw from the env's
 ``np_random`` (:meth:`TruckScenario.sample` documents the ranges).
+
+``"dbc"``: the paper manoeuvre on a low-adhesion road (μ = 0.5, wet or packed snow), where the
+yaw rate reaches the differential-braking gate 0.8 μg/v_x (spec §4.1) and rear steering alone
+exceeds the yaw-stability bound μg/v_x (Eq. 8).  The controllers are told the road's μ
+(``SCENARIO_ENV_KWARGS["dbc"]``: ``nominal_params={"mu": 0.5}``; Eq. 8 assumes μ is known);
+with the nominal μ = 1 every controller spins out on it.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ from ..models.truck import wind_force_moment
 from ..models.truck_params import TruckParams
 from ._validation import Bound, bounds_table, check_bounds
 
-__all__ = ["TruckScenario", "SCENARIOS", "SCENARIO_BOUNDS", "make_scenario"]
+__all__ = ["TruckScenario", "SCENARIOS", "SCENARIO_BOUNDS", "SCENARIO_ENV_KWARGS", "make_scenario"]
 
 #: Documented physical range of every :class:`TruckScenario` field (checked at construction).
 SCENARIO_BOUNDS: dict[str, Bound] = {
@@ -164,8 +170,13 @@ SCENARIOS = {
         steer_deg=2.0,
         steer_ramp=0.5,
     ),
+    # The paper manoeuvre on a low-μ road: the DBC gate is reached (README "Differential braking").
+    "dbc": TruckScenario(name="dbc", mu=0.5),
     "random": None,
 }
+
+# Env arguments a named scenario is meant to run with (evaluate.py passes them to gym.make).
+SCENARIO_ENV_KWARGS: dict[str, dict] = {"dbc": {"nominal_params": {"mu": 0.5}}}
 
 
 def make_scenario(name: str | TruckScenario, rng: np.random.Generator) -> TruckScenario:

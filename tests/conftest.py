@@ -5,10 +5,10 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-import vehgym  # noqa: E402,F401  (registers the env ids)
-
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+
+import vehgym  # noqa: E402,F401  (registers the env ids)
 
 
 class _ZeroPolicy:

@@ -317,13 +317,15 @@ def test_curved_tire_branch_evaluates_forces_at_the_suspension_split():
         return fz * math.sin(1.3 * math.atan(bx - 0.4 * (bx - math.atan(bx))))
 
     l_s = 2 * (200e3 * 0.2 + 1064e3 * 0.06) / mgt
-    loads = lambda ltr: (
-        [FZ_FRONT * (1 - ltr), FZ_FRONT * (1 + ltr)]
-        + [  # noqa: E731
+
+    def loads(ltr):
+        return [
+            FZ_FRONT * (1 - ltr),
+            FZ_FRONT * (1 + ltr),
             FZ_REAR * (1 - ltr),
             FZ_REAR * (1 + ltr),
         ]
-    )
+
     Bs = [By_f, By_f, By_r, By_r]
     als = [af, af, ar, ar]
     sfy1 = sum(mf(al, B, fz) for al, B, fz in zip(als, Bs, loads(l_s), strict=True))

@@ -60,17 +60,22 @@ TARGETS = {
     "vehgym/baselines/truck_mpc.py (brake_command)": ["vehgym.baselines.truck_mpc.*brake_command*"],
 }
 
+# Tests that run in seconds with the JIT off.  The closed-loop MPC tests (test_truck_mpc.py,
+# test_dbc.py's scenario runs) take minutes per mutant in pure Python and are left out; before
+# issue 15 they were the only tests calling brake_command, always below its gate (output 0).
 TESTS_BEFORE = [
     "tests/test_truck_physics.py",
     "tests/test_truck_env.py",
     "tests/test_wheel_slip_env.py::test_reward_terms_and_termination_info",
     "tests/test_wheel_slip_env.py::test_action_map_and_actuator",
+    "tests/test_wheel_slip_env.py::test_metric_spec_and_rollout",
 ]
 TESTS_NEW = [
     "tests/test_truck_behaviour.py",
     "tests/test_rewards_terminations.py",
     "tests/test_evaluation_metrics.py",
-    "tests/test_dbc.py",
+    "tests/test_dbc.py::test_brake_command_gate_wheel_and_size",
+    "tests/test_dbc.py::test_brake_gate_scales_with_speed_and_mu",
 ]
 
 _NJIT = re.compile(r"^\s*@numba\.njit\(.*\)\s*$")

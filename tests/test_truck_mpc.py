@@ -83,15 +83,14 @@ def test_forced_solver_failure_falls_back_and_is_counted(monkeypatch):
     assert ctrl.stats()["qp_n_fallback"] >= 1
 
 
-def test_osqp_and_daqp_backends_give_the_same_closed_loop():
-    trajs = {}
-    for backend in ("daqp", "osqp"):
-        env = gym.make("TruckRollover-v0")
-        ctrl = TruckMPC(dataclasses.replace(TruckMPCDesign(), backend=backend))
-        ep = rollout(env, ctrl, seed=0, policy_name=backend)
-        trajs[backend] = ep.trajectory
-    assert np.max(np.abs(trajs["daqp"]["y"] - trajs["osqp"]["y"])) < 0.05
-    assert np.max(np.abs(trajs["daqp"]["ltr"] - trajs["osqp"]["ltr"])) < 0.02
+def test_osqp_and_daqp_backends_give_the_same_closed_loop(paper_runs):
+    assert paper_runs["mpc"][1].design.backend == "daqp"  # the shared run is the DAQP one
+    daqp = paper_runs["mpc"][0].trajectory
+    env = gym.make("TruckRollover-v0")
+    ctrl = TruckMPC(dataclasses.replace(TruckMPCDesign(), backend="osqp"))
+    osqp = rollout(env, ctrl, seed=0, policy_name="osqp").trajectory
+    assert np.max(np.abs(daqp["y"] - osqp["y"])) < 0.05
+    assert np.max(np.abs(daqp["ltr"] - osqp["ltr"])) < 0.02
 
 
 def test_mpc_reads_nominal_not_true_parameters():

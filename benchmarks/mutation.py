@@ -13,8 +13,9 @@ in ``[tool.mutmut]`` of pyproject.toml, on a scratch copy of the repository:
 * The test selection is the fast behaviour tests (pure-Python physics is ~100x slower than the
   compiled kernels, so closed-loop episode tests are left out); ``--tests before`` uses only the
   tests that existed before issue 15, to measure what they caught.
-* Only the functions named in ``TARGETS`` are run (mutant-name globs), the decision logic the
-  issue names; everything else in the files is generated but not run.
+* Only the functions named in ``TARGETS`` are mutated (the physics kernels, rewards,
+  terminations, metrics and the DBC decision); the rest of each file is fenced off with
+  ``# pragma: no mutate start/end`` in the scratch copy.
 
 Usage::
 
@@ -39,25 +40,24 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# mutant-name globs (mutmut 3 names: module.x_function__mutmut_N, module.xǁClassǁmethod__mutmut_N)
+# Functions mutated per file (``Class.method`` for methods).  In the scratch copy every other
+# function of these files is wrapped in ``# pragma: no mutate start/end`` so mutmut neither
+# generates nor runs its mutants (argument validation, rendering and docs are out of scope).
 TARGETS = {
-    "vehgym/models/truck.py": [
-        "vehgym.models.truck.x__deriv__mutmut_*",
-        "vehgym.models.truck.x__tire_set__mutmut_*",
-        "vehgym.models.truck.x__rk4_inplace__mutmut_*",
-        "vehgym.models.truck.x_wind_force_moment__mutmut_*",
+    "vehgym/models/truck.py": ["_tire_set", "_deriv", "_rk4_inplace", "wind_force_moment"],
+    "vehgym/models/tires.py": [
+        "magic_formula",
+        "magic_formula_np",
+        "magic_formula_peak_slip",
+        "stiffness_factor",
+        "friction_ellipse",
+        "combined_forces",
     ],
-    "vehgym/models/tires.py": ["vehgym.models.tires.*"],
-    "vehgym/envs/truck_cost.py": ["vehgym.envs.truck_cost.*stage_cost*"],
-    "vehgym/envs/truck_rollover.py (step)": ["vehgym.envs.truck_rollover.*TruckRolloverEnv*step*"],
-    "vehgym/envs/wheel_slip.py (step)": ["vehgym.envs.wheel_slip.*WheelSlipEnv*step*"],
-    "vehgym/evaluation.py": [
-        "vehgym.evaluation.x_episode_metrics*",
-        "vehgym.evaluation.x_mean_ci*",
-        "vehgym.evaluation.x_cvar*",
-        "vehgym.evaluation.x_summarize*",
-    ],
-    "vehgym/baselines/truck_mpc.py (brake_command)": ["vehgym.baselines.truck_mpc.*brake_command*"],
+    "vehgym/envs/truck_cost.py": ["TruckCostWeights.stage_cost"],
+    "vehgym/envs/truck_rollover.py": ["TruckRolloverEnv.step"],
+    "vehgym/envs/wheel_slip.py": ["WheelSlipEnv.step"],
+    "vehgym/evaluation.py": ["episode_metrics", "mean_ci", "cvar", "summarize"],
+    "vehgym/baselines/truck_mpc.py": ["TruckMPC.brake_command"],
 }
 
 # Tests that run in seconds with the JIT off.  The closed-loop MPC tests (test_truck_mpc.py,
@@ -81,6 +81,33 @@ TESTS_NEW = [
 _NJIT = re.compile(r"^\s*@numba\.njit\(.*\)\s*$")
 
 
+def _fence_non_targets(path: Path, keep: list[str]) -> None:
+    """Wrap every function of ``path`` not named in ``keep`` in no-mutate pragmas."""
+    import ast
+
+    src = path.read_text()
+    lines = src.splitlines(keepends=True)
+    spans = []
+    for node in ast.parse(src).body:
+        items = [(node.name, node)] if isinstance(node, (ast.FunctionDef, ast.ClassDef)) else []
+        if isinstance(node, ast.ClassDef):
+            items = [
+                (f"{node.name}.{n.name}", n)
+                for n in node.body
+                if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))
+            ]
+        for name, fn in items:
+            if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)) and name not in keep:
+                start = min([fn.lineno] + [d.lineno for d in fn.decorator_list])
+                spans.append((start, fn.end_lineno, " " * fn.col_offset))
+    for start, end, ind in sorted(spans, reverse=True):
+        # `pass` gives the end pragma a statement to lead (a trailing comment would fall in the
+        # block's footer, which mutmut does not scan)
+        lines.insert(end, f"{ind}# pragma: no mutate end\n{ind}pass\n")
+        lines.insert(start - 1, f"{ind}# pragma: no mutate start\n")
+    path.write_text("".join(lines))
+
+
 def prepare(scratch: Path, tests: list[str]) -> None:
     """Copy the repository to ``scratch`` with the njit decorators of vehgym/models removed."""
     if scratch.exists():
@@ -92,6 +119,8 @@ def prepare(scratch: Path, tests: list[str]) -> None:
     for path in (scratch / "vehgym" / "models").glob("*.py"):
         lines = path.read_text().splitlines(keepends=True)
         path.write_text("".join(line for line in lines if not _NJIT.match(line)))
+    for rel, keep in TARGETS.items():
+        _fence_non_targets(scratch / rel, keep)
     # the test selection for this run
     text = (scratch / "pyproject.toml").read_text()
     sel = "pytest_add_cli_args_test_selection = " + json.dumps(tests)
@@ -100,32 +129,27 @@ def prepare(scratch: Path, tests: list[str]) -> None:
 
 
 def report(scratch: Path) -> dict:
-    """Score per target module from mutmut's per-file metadata."""
-    by_name: dict[str, int | None] = {}
-    for meta in (scratch / "mutants").rglob("*.meta"):
-        data = json.loads(meta.read_text())
-        by_name.update(data.get("exit_code_by_key", {}))
+    """Score per target file from mutmut's per-file metadata (exit codes per mutant)."""
     summary: dict[str, dict] = {}
     survivors: dict[str, list[str]] = {}
-    for module, globs in TARGETS.items():
-        pats = [re.compile(re.escape(g).replace(r"\*", ".*") + "$") for g in globs]
-        names = [n for n in by_name if any(p.match(n) for p in pats)]
-        codes = [by_name[n] for n in names]
-        run = [c for c in codes if c is not None]
-        # mutmut exit codes: 1 = a test failed (killed), 0 = all passed (survived),
-        # -24 / 24 / 152 = timeout (counted as killed), 33/34 = no tests / skipped
-        killed = sum(1 for c in run if c not in (0, 33, 34, 5))
-        survived = [n for n in names if by_name[n] == 0]
-        no_tests = [n for n in names if by_name[n] in (33, 5)]
-        summary[module] = {
-            "mutants": len(names),
+    for rel in TARGETS:
+        meta = scratch / "mutants" / (rel + ".meta")
+        codes = json.loads(meta.read_text()).get("exit_code_by_key", {}) if meta.exists() else {}
+        # exit codes: 1 (a test failed) = killed; 0 = survived; timeouts (-24, 24, 152) count as
+        # killed; 33 = no test covers the function; None = not run
+        run = {n: c for n, c in codes.items() if c is not None and c != 33}
+        killed = sorted(n for n, c in run.items() if c != 0)
+        surv = sorted(n for n, c in run.items() if c == 0)
+        uncovered = sorted(n for n, c in codes.items() if c == 33)
+        summary[rel] = {
+            "mutants": len(codes),
             "run": len(run),
-            "killed": killed,
-            "survived": len(survived),
-            "no_tests": len(no_tests),
-            "score": killed / len(run) if run else float("nan"),
+            "killed": len(killed),
+            "survived": len(surv),
+            "uncovered": len(uncovered),
+            "score": len(killed) / len(run) if run else float("nan"),
         }
-        survivors[module] = survived + [n + " (no test covers it)" for n in no_tests]
+        survivors[rel] = surv + [n + " (no test covers it)" for n in uncovered]
     out = {"summary": summary, "survivors": survivors}
     (scratch / "mutation-summary.json").write_text(json.dumps(out, indent=2))
     return out
@@ -137,24 +161,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scratch", type=Path, default=Path("/tmp/vehgym-mutation"))
     p.add_argument("--max-children", type=int, default=2)
     p.add_argument("--report-only", action="store_true")
-    p.add_argument("--only", nargs="*", help="run only these TARGETS keys")
+    p.add_argument("mutants", nargs="*", help="mutant-name globs to run (default: all)")
     args = p.parse_args(argv)
     scratch = args.scratch.resolve() / args.tests
     if not args.report_only:
         tests = TESTS_BEFORE + (TESTS_NEW if args.tests == "after" else [])
         tests = [t for t in tests if (ROOT / t.split("::")[0]).exists()]
         prepare(scratch, tests)
-        globs = [g for k, gs in TARGETS.items() if not args.only or k in args.only for g in gs]
         env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(scratch))
         mutmut = shutil.which("mutmut") or "mutmut"
-        cmd = [mutmut, "run", "--max-children", str(args.max_children), *globs]
+        cmd = [mutmut, "run", "--max-children", str(args.max_children), *(args.mutants or [])]
         subprocess.run(cmd, cwd=scratch, env=env, check=False)
     out = report(scratch)
     print(f"\nmutation score per module ({args.tests}-issue-15 tests):")
     for module, s in out["summary"].items():
         print(
-            f"  {module:48s} {s['killed']:4d}/{s['run']:4d} killed  "
-            f"({100 * s['score']:.1f} %), {s['survived']} survived, {s['no_tests']} uncovered"
+            f"  {module:34s} {s['killed']:4d}/{s['run']:4d} killed  "
+            f"({100 * s['score']:.1f} %), {s['survived']} survived, {s['uncovered']} uncovered"
         )
     return 0
 

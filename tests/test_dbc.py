@@ -111,3 +111,11 @@ def test_uncontrolled_truck_spins_out_on_the_dbc_road():
     env = gym.make("TruckRollover-v0", scenario="dbc")
     tr = rollout(env, make("none", env), seed=0).trajectory
     assert np.max(np.abs(tr["yaw_rate"]) / tr["yaw_rate_limit"]) > 2.0
+
+
+def test_no_brake_authority_means_no_brake_command():
+    env = gym.make("TruckRollover-v0", brake_torque_max=0.0)
+    ctrl = make("mpc", env)
+    env.reset(seed=0)
+    ctrl.reset(env)
+    assert np.all(ctrl.brake_command(np.array([0.0, 2e4]), 0.6, 15.0) == 0.0)

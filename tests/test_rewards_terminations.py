@@ -204,3 +204,58 @@ def test_wheel_slip_terminates_when_the_vehicle_stops_below_u_stop(speed, stops)
         )
     else:
         assert "stopping_distance" not in info
+
+
+# ----------------------------------------------------------------------------- step bookkeeping
+def test_truck_step_bookkeeping_on_constructed_transitions():
+    from vehgym.envs.truck_rollover import TruckRolloverEnv
+
+    with pytest.raises(RuntimeError, match="reset"):
+        TruckRolloverEnv().step(np.zeros(3, np.float32))
+    env, u = _truck()
+    obs, _, term, trunc, i = _step(env, [2.0, 0.5, -3.0])  # two entries out of range
+    assert i["action_clipped"] == 2.0 and i["action_clipped_total"] == 2.0
+    assert term is False and trunc is False
+    ix = u.obs_index
+    assert obs[ix["prev_delta_r"]] == 1.0 and obs[ix["prev_brake_rl"]] == 0.5
+    assert obs[ix["prev_brake_rr"]] == 0.0  # a negative brake command is "no brake"
+    assert i["delta_r"] == pytest.approx(15 * DEG) and i["brake_torque_rl"] == 10000.0
+    _, _, _, _, i = _step(env, [0.0, 0.0, 1.5])
+    assert i["action_clipped"] == 1.0 and i["action_clipped_total"] == 3.0
+    assert i["t"] == pytest.approx(0.04)
+    # lift time accumulates only while a side stays lifted
+    env, u = _truck()
+    u._x[0, 6], u._x[0, 7] = 0.2, 0.5
+    _, _, _, _, i = _step(env, [0, -1, -1])
+    assert i["side_lifted"] == 1.0 and i["lift_time"] == pytest.approx(0.02)
+    u._x[0, 6], u._x[0, 7] = 0.0, 0.0
+    _, _, _, _, i = _step(env, [0, -1, -1])
+    assert i["side_lifted"] == 0.0 and i["lift_time"] == 0.0
+    # a non-finite plant state is reported, not propagated
+    u._x[0, 1] = np.nan
+    with pytest.raises(FloatingPointError, match="non-finite"):
+        _step(env, [0, -1, -1])
+
+
+def test_wheel_slip_step_bookkeeping():
+    from vehgym.envs.wheel_slip import WheelSlipEnv
+
+    with pytest.raises(RuntimeError, match="reset"):
+        WheelSlipEnv().step(np.zeros(1, np.float32))
+    env = gym.make("WheelSlip-v0", scenario="paper", actuator="ideal")
+    _, info0 = env.reset(seed=0)
+    _, _, term, trunc, info = env.step(np.array([1.5], np.float32))
+    assert info["action_clipped"] == 1.0 and info["action_clipped_total"] == 1.0
+    assert term is False and trunc is False
+    # the applied command is min(policy, driver demand); the paper driver ramps up from 0
+    assert info["brake_torque_cmd"] == pytest.approx(min(3000.0, info0["driver_torque"]))
+    assert info["accel"] == pytest.approx((info["speed"] - info0["speed"]) / 0.01)
+    # the surface switches when the distance passes a switch point (mu-jump: wet from 5 m)
+    env = gym.make("WheelSlip-v0", scenario="mu-jump")
+    _, info = env.reset(seed=0)
+    u = env.unwrapped
+    assert info["surface_index"] == 0.0
+    u._x = np.array([20.0, 80.0, 0.0, 4.9])
+    _, _, _, _, info = env.step(np.array([-1.0], np.float32))
+    assert info["distance"] > 5.0 and info["surface_index"] == 1.0
+    assert info["mu_peak"] == pytest.approx(0.8039, abs=1e-3)  # wet asphalt (spec §2.3 table)

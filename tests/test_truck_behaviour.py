@@ -383,3 +383,82 @@ def test_full_mass_matrix_rows_on_a_general_state():
     ) / 14193.0
     assert dx[0] == pytest.approx(vx_dot, rel=1e-9)
     assert dx[4] == 0.35 and dx[6] == 0.2
+
+
+# ----------------------------------------------------------------------------- less common paths
+def test_slip_ratio_denominator_uses_magnitudes_when_reversing():
+    """Eqs. 11-12 unified as (r_w ω − v_x) / max(|v_x|, |r_w ω|, v_min) (A22): reversing at
+    5 m/s with the wheels turning backwards."""
+    x = _state(vx=-5.0, omega=np.array([-10.0, -8.0, -14.0, -10.0]))
+    _, a = _deriv(x)
+    assert a[A["kappa_fl"]] == pytest.approx(0.0, abs=1e-15)
+    assert a[A["kappa_fr"]] == pytest.approx((-4.0 + 5.0) / 5.0)
+    assert a[A["kappa_rl"]] == pytest.approx((-7.0 + 5.0) / 7.0)
+    # standstill: the v_min = 1 m/s guard
+    _, a = _deriv(_state(vx=0.0, omega=np.array([0.0, 1.0, 0.0, 0.0])))
+    assert a[A["kappa_fr"]] == pytest.approx(0.5 / 1.0)
+
+
+def test_ltr_with_the_sprung_mass_option():
+    """A4: ``ltr_mass_sprung = 1`` puts m_s (12 487 kg) in Eq. 14 instead of m_u."""
+    p = P.replace(ltr_mass_sprung=1.0)
+    x = _state(vy=-0.3, r=0.35, phi=0.1, p=0.3)
+    dx, a = _deriv(x, d=(math.radians(5.0), 0.0, 0.0, 15.0), p=p)
+    a_y = dx[1] + 15.0 * 0.35
+    ltr = (
+        2
+        * (200e3 * 0.3 + 1064e3 * 0.1 + 0.53 * 12487.0 * (a_y - 1.15 * dx[7]))
+        / (14193.0 * 9.81 * 1.86)
+    )
+    assert a[A["ltr_dynamic"]] == pytest.approx(ltr, rel=1e-10)
+
+
+def test_braking_does_not_change_the_first_pass_lateral_force():
+    """With E = 0 the load loop's first pass takes ΣF_y of the pure-slip tires at the static
+    split, braked or not (the documented approximation); the friction ellipse only enters the
+    forces at the final loads."""
+    x = _turning_state()
+    x[10] = 15.0 * 0.85 / 0.5  # rear-left braked to κ = −0.15: outside the friction circle
+    d = (math.radians(5.0), 0.0, 0.0, 15.0)
+    _, a_free = _deriv(_turning_state(), d=d)
+    _, a_brk = _deriv(x, u=(0.0, 8000.0, 0.0), d=d)
+    assert a_brk[A["ltr_load"]] == pytest.approx(a_free[A["ltr_load"]], rel=1e-12)
+    assert abs(a_brk[A["Fy_rl"]]) < abs(a_free[A["Fy_rl"]])  # the ellipse takes lateral force
+
+
+def test_wheel_brake_fades_below_the_smoothing_speed():
+    """Eq. 5 with T_b tanh(ω/ε), ε = 2 rad/s: at ω = 1.5 rad/s only tanh(0.75) of T_b acts."""
+    omega = np.full(4, 30.0)
+    omega[3] = 1.5
+    dx, a = _deriv(_state(omega=omega), u=(0.0, 0.0, 5000.0))
+    fx = a[A["Fx_rr"]]
+    assert dx[11] == pytest.approx((-0.5 * fx - 5000.0 * math.tanh(0.75) - 1.5) / 10.0, rel=1e-12)
+
+
+def test_aux_outputs_are_the_accelerations_and_the_force_ratio():
+    x = _turning_state()
+    dx, a = _deriv(x, u=(0.02, 0.0, 0.0), d=(math.radians(5.0), 500.0, 200.0, 15.0))
+    assert a[A["roll_acc"]] == dx[7] and a[A["yaw_acc"]] == dx[5]
+    fz = a[0:4]
+    assert a[A["ltr_force"]] == pytest.approx((fz[1] + fz[3] - fz[0] - fz[2]) / fz.sum())
+
+
+def test_rk4_converges_at_fourth_order():
+    """Halving the step of classical RK4 divides the error by ~2⁴ = 16 (a first- or
+    second-order scheme: 2 or 4), measured against a 1/32-step solution on a turning state.
+    J_w = 1000 kg m² slows the stiff wheel modes so that 10-20 ms steps are stable and the
+    body modes' truncation error stands well above round-off."""
+    p = P.replace(J_w=1000.0)
+    x0 = _state(vy=-0.3, r=0.35, phi=0.06, p=0.2)
+    u, d = [0.02, 0.0, 0.0], [math.radians(5.0), 500.0, 200.0, 15.0]
+    ref = tm.rk4_batch(x0, u, d, p, 0.4, 0.01 / 32)[0]
+    e1 = np.max(np.abs(tm.rk4_batch(x0, u, d, p, 0.4, 0.02)[0] - ref)[[1, 5, 6, 7]])
+    e2 = np.max(np.abs(tm.rk4_batch(x0, u, d, p, 0.4, 0.01)[0] - ref)[[1, 5, 6, 7]])
+    assert 10.0 < e1 / e2 < 24.0, e1 / e2
+
+
+def test_tire_helpers_reject_impossible_inputs():
+    with pytest.raises(ValueError, match="1 < C < 2"):
+        tires.magic_formula_peak_slip(10.0, 2.5)
+    with pytest.raises(ValueError, match="positive"):
+        tires.stiffness_factor(1e5, 1.3, 1.0, 0.0)

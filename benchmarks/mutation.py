@@ -19,8 +19,9 @@ in ``[tool.mutmut]`` of pyproject.toml, on a scratch copy of the repository:
 
 Usage::
 
-    nice -n 10 python benchmarks/mutation.py --tests after      # ~20 min on 2 busy cores
-    nice -n 10 python benchmarks/mutation.py --tests before
+    nice -n 10 python benchmarks/mutation.py --tests after --sample 5   # every 5th mutant
+    nice -n 10 python benchmarks/mutation.py --tests before --sample 5
+    nice -n 10 python benchmarks/mutation.py --tests after              # all ~1400 mutants
     python benchmarks/mutation.py --report-only                 # re-read the last run
 
 It prints the score per module (killed + timeout over all run mutants) and writes
@@ -128,13 +129,18 @@ def prepare(scratch: Path, tests: list[str]) -> None:
     (scratch / "pyproject.toml").write_text(text)
 
 
-def report(scratch: Path) -> dict:
-    """Score per target file from mutmut's per-file metadata (exit codes per mutant)."""
+SAMPLE_DIGITS = {1: "0123456789", 2: "02468", 5: "05", 10: "0"}
+
+
+def report(scratch: Path, digits: str = "0123456789") -> dict:
+    """Score per target file from mutmut's per-file metadata (exit codes per mutant), over the
+    mutants whose number ends in one of ``digits`` (the sample)."""
     summary: dict[str, dict] = {}
     survivors: dict[str, list[str]] = {}
     for rel in TARGETS:
         meta = scratch / "mutants" / (rel + ".meta")
         codes = json.loads(meta.read_text()).get("exit_code_by_key", {}) if meta.exists() else {}
+        codes = {n: c for n, c in codes.items() if n[-1] in digits}
         # exit codes: 1 (a test failed) = killed; 0 = survived; timeouts (-24, 24, 152) count as
         # killed; 33 = no test covers the function; None = not run
         run = {n: c for n, c in codes.items() if c is not None and c != 33}
@@ -162,17 +168,30 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-children", type=int, default=2)
     p.add_argument("--report-only", action="store_true")
     p.add_argument("mutants", nargs="*", help="mutant-name globs to run (default: all)")
+    p.add_argument(
+        "--sample",
+        type=int,
+        choices=(1, 2, 5, 10),
+        default=1,
+        help="run every k-th mutant of each function (its number ends in 0/5 for k = 5)",
+    )
+    p.add_argument("--resume", action="store_true", help="reuse the scratch copy and results")
     args = p.parse_args(argv)
     scratch = args.scratch.resolve() / args.tests
+    digits = SAMPLE_DIGITS[args.sample]
     if not args.report_only:
         tests = TESTS_BEFORE + (TESTS_NEW if args.tests == "after" else [])
         tests = [t for t in tests if (ROOT / t.split("::")[0]).exists()]
-        prepare(scratch, tests)
+        if not (args.resume and scratch.exists()):
+            prepare(scratch, tests)
         env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(scratch))
         mutmut = shutil.which("mutmut") or "mutmut"
-        cmd = [mutmut, "run", "--max-children", str(args.max_children), *(args.mutants or [])]
+        globs = args.mutants or [f"*__mutmut_*{d}" for d in digits]
+        if args.sample == 1 and not args.mutants:
+            globs = []
+        cmd = [mutmut, "run", "--max-children", str(args.max_children), *globs]
         subprocess.run(cmd, cwd=scratch, env=env, check=False)
-    out = report(scratch)
+    out = report(scratch, digits)
     print(f"\nmutation score per module ({args.tests}-issue-15 tests):")
     for module, s in out["summary"].items():
         print(

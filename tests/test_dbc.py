@@ -33,6 +33,8 @@ def dbc_controller():
         # a moment that would push the yaw further is not applied
         ((20000.0, 0.0), 0.6, (0.0, 0.0)),
         ((0.0, 20000.0), -0.6, (0.0, 0.0)),
+        ((1.0, 0.0), 0.6, (0.0, 0.0)),  # even a tiny wrong-way moment
+        ((0.0, 1.0), -0.6, (0.0, 0.0)),
         # below the gate nothing is applied, whatever the MPC asks
         ((0.0, 20000.0), GATE_15 - 1e-3, (0.0, 0.0)),
         ((20000.0, 0.0), -(GATE_15 - 1e-3), (0.0, 0.0)),

@@ -128,6 +128,7 @@ def test_cvar_is_the_mean_of_the_worst_share():
     assert cvar(x, 0.2, "high") == 6.5
     assert cvar(x[:3], 0.1, "low") == -1.0  # at least one
     assert math.isnan(cvar([], 0.1))
+    assert cvar(x) == -7.0 and cvar(list(range(20))) == 0.5  # defaults: worst 10 %, "low"
 
 
 def test_summarize_groups_by_policy_and_scenario():
@@ -136,6 +137,7 @@ def test_summarize_groups_by_policy_and_scenario():
 
     rows = summarize([ep("a", "paper", -10.0), ep("a", "paper", -20.0), ep("b", "paper", -1.0)])
     by = {r["policy"]: r for r in rows}
+    assert [(r["policy"], r["scenario"]) for r in rows] == [("a", "paper"), ("b", "paper")]
     assert by["a"]["episodes"] == 2.0 and by["a"]["return"] == -15.0
     assert by["a"]["return_ci95"] == pytest.approx(12.706205 * math.sqrt(50.0) / math.sqrt(2.0))
     assert by["a"]["return_cvar10"] == -20.0

@@ -7,7 +7,7 @@ in ``[tool.mutmut]`` of pyproject.toml, on a scratch copy of the repository:
 * mutmut 3 never mutates **decorated** functions, so the ``@numba.njit`` plant kernels (the
   truck's ``_deriv``, the tire functions, ...) would be silently skipped.  The mutation run
   therefore sets ``NUMBA_DISABLE_JIT=1`` (numba's ``njit`` is then the identity) and, in the
-  scratch copy only, deletes the ``@numba.njit(...)`` decorator lines of ``vehgym/models`` —
+  scratch copy only, deletes the ``@numba.njit(...)`` decorator lines of ``vehgym`` —
   an identical program under that flag, which mutmut can mutate.  (With JIT enabled a mutant's
   trampoline cannot be compiled by numba.)
 * The test selection is the fast behaviour tests (pure-Python physics is ~100x slower than the
@@ -54,7 +54,9 @@ TARGETS = {
         "friction_ellipse",
         "combined_forces",
     ],
-    "vehgym/envs/truck_cost.py": ["TruckCostWeights.stage_cost"],
+    "vehgym/envs/truck_cost.py": ["stage_cost_kernel", "TruckCostWeights.stage_cost"],
+    # TruckRollover-v0's step (single and vector env): one compiled kernel
+    "vehgym/envs/truck_step.py": ["_step_rows", "_describe"],
     "vehgym/envs/truck_rollover.py": ["TruckRolloverEnv.step"],
     "vehgym/envs/wheel_slip.py": ["WheelSlipEnv.step"],
     "vehgym/evaluation.py": ["episode_metrics", "mean_ci", "cvar", "summarize"],
@@ -117,7 +119,7 @@ def prepare(scratch: Path, tests: list[str]) -> None:
     for name in ("vehgym", "tests", "agents"):
         shutil.copytree(ROOT / name, scratch / name, ignore=ignore)
     shutil.copy(ROOT / "pyproject.toml", scratch / "pyproject.toml")
-    for path in (scratch / "vehgym" / "models").glob("*.py"):
+    for path in (scratch / "vehgym").rglob("*.py"):
         lines = path.read_text().splitlines(keepends=True)
         path.write_text("".join(line for line in lines if not _NJIT.match(line)))
     for rel, keep in TARGETS.items():

@@ -259,3 +259,38 @@ def test_wheel_slip_step_bookkeeping():
     _, _, _, _, info = env.step(np.array([-1.0], np.float32))
     assert info["distance"] > 5.0 and info["surface_index"] == 1.0
     assert info["mu_peak"] == pytest.approx(0.8039, abs=1e-3)  # wet asphalt (spec §2.3 table)
+
+
+def test_wheel_slip_half_car_commands_are_per_wheel_and_a_finished_episode_refuses_steps():
+    env = gym.make("WheelSlip-v0", model="half-car", actuator="ideal")
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0.0, -0.5], np.float32))
+    assert info["brake_torque_cmd_front"] == pytest.approx(1500.0)  # (a + 1) / 2 · 3000 N m
+    assert info["brake_torque_cmd_rear"] == pytest.approx(750.0)
+    assert info["brake_torque_cmd"] == pytest.approx(2250.0)
+    with pytest.raises(ValueError, match="WheelSlip-v0"):
+        env.step(np.array([np.nan, 0.0], np.float32))
+    env = gym.make("WheelSlip-v0", actuator="ideal")
+    env.reset(seed=0)
+    env.unwrapped._x = np.array([2.05, 0.0, 3000.0, 40.0])
+    _, _, term, _, _ = env.step(np.array([1.0], np.float32))
+    assert term
+    with pytest.raises(RuntimeError, match="reset"):
+        env.unwrapped.step(np.array([1.0], np.float32))
+
+
+@pytest.mark.parametrize("env_id", ["TruckRollover-v0", "WheelSlip-v0"])
+def test_human_render_mode_draws_every_step(env_id, monkeypatch):
+    from vehgym.envs._rendering import RenderMixin
+
+    frames = []
+    monkeypatch.setattr(RenderMixin, "render", lambda self: frames.append(self.time))
+    env = gym.make(env_id, render_mode="human")
+    env.reset(seed=0)
+    env.step(env.action_space.sample() * 0)
+    env.step(env.action_space.sample() * 0)
+    assert len(frames) == 3  # reset and both steps
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    env.step(env.action_space.sample() * 0)
+    assert len(frames) == 3  # no render_mode: nothing drawn

@@ -462,3 +462,4 @@ def test_tire_helpers_reject_impossible_inputs():
         tires.magic_formula_peak_slip(10.0, 2.5)
     with pytest.raises(ValueError, match="positive"):
         tires.stiffness_factor(1e5, 1.3, 1.0, 0.0)
+    assert tires.stiffness_factor(0.5, 1.25, 0.8, 0.5) == pytest.approx(1.0)  # small is valid

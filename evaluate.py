@@ -4,7 +4,7 @@
 With no arguments: every registered env, every reference controller of that env, the paper
 scenario (seed 0) and ``--seeds`` randomized scenarios; prints one table per env and writes
 ``<out>/<env>/episodes.csv``, ``summary.json`` and ``paper.png`` (time histories like the source
-paper's figures).  TruckRollover-v0 also runs the "dbc" scenario (paper manoeuvre at μ = 0.5,
+paper's figures).  TruckRollover-v0 also runs the "dbc" scenario (paper manoeuvre at μ = 0.35,
 seed 0, ``dbc.png``), where the differential braking engages.
 
 Examples::
@@ -365,7 +365,7 @@ def plot_paper(env_id: str, episodes, path: Path, title: str = "paper scenario")
 
 
 # Extra deterministic scenarios per env, run after "paper" (seed 0): name -> (env kwargs,
-# {policy left out: why}).  TruckRollover-v0 "dbc": the paper manoeuvre at μ = 0.5, where the
+# {policy left out: why}).  TruckRollover-v0 "dbc": the paper manoeuvre at μ = 0.35, where the
 # differential braking engages (README "Differential braking").
 def _extra_scenarios(env_id: str) -> dict[str, tuple[dict, dict[str, str]]]:
     if env_id == "TruckRollover-v0":

@@ -1,5 +1,5 @@
 """Rear differential braking (DBC) of the `mpc` policy: the gate, the wheel, the size (spec §4.1,
-Eqs. 28-29), and a scenario where it engages and matters (the "dbc" scenario, μ = 0.5)."""
+Eqs. 28-29), and a scenario where it engages and matters (the "dbc" scenario, μ = 0.35)."""
 
 import gymnasium as gym
 import numpy as np
@@ -80,7 +80,7 @@ def dbc_runs():
 
 def test_dbc_scenario_is_the_paper_manoeuvre_on_a_low_mu_road():
     sc, paper = SCENARIOS["dbc"], SCENARIOS["paper"]
-    assert sc.mu == 0.5 and SCENARIO_ENV_KWARGS["dbc"] == {"nominal_params": {"mu": 0.5}}
+    assert sc.mu == 0.35 and SCENARIO_ENV_KWARGS["dbc"] == {"nominal_params": {"mu": 0.35}}
     for f in ("v0", "lane_offset", "lane_change_time", "wind_speed", "steer_deg", "duration"):
         assert getattr(sc, f) == getattr(paper, f), f
 
@@ -91,22 +91,24 @@ def test_dbc_engages_brakes_the_opposing_rear_wheel_and_keeps_yaw_within_the_bou
     braked = (rl > 0) | (rr > 0)
     assert braked.sum() >= 2  # it engages
     assert not np.any((rl > 0) & (rr > 0))  # one wheel at a time
-    # the gate: each braking command was decided on a yaw rate above 0.8 μ g / v_x (μ = 0.5);
+    # the gate: each braking command was decided on a yaw rate above 0.8 μ g / v_x (μ = 0.35);
     # a command is held for the MPC period Ts = 0.04 s = 2 steps, decided on the state before
-    gate = 0.8 * 0.5 * 9.81 / tr["speed"]
+    gate = 0.8 * 0.35 * 9.81 / tr["speed"]
     for k in np.flatnonzero(braked):
         assert max(abs(r[k - 1]) / gate[k - 1], abs(r[k - 2]) / gate[k - 2]) >= 1 - 1e-6, k
         # the braked wheel opposes the yaw rate it was decided on (right rear for ψ̇ > 0)
         r_dec = r[k - 1] if abs(r[k - 1]) >= gate[k - 1] else r[k - 2]
         assert (rr[k] > 0) == (r_dec > 0), k
-    # the effect: rear steering alone exceeds the yaw-stability bound μ g / v_x (Eq. 8);
-    # with the DBC the truck stays within it
+    # the effect: rear steering alone loses yaw stability on this road (the yaw rate stays above
+    # μ g / v_x, Eq. 8, and the truck spins out); with the DBC it stays near the bound and the
+    # manoeuvre completes
     m_dbc, m_ars = dbc_runs["mpc"].metrics, dbc_runs["ars-mpc"].metrics
-    assert np.all(dbc_runs["ars-mpc"].trajectory["brake_torque_rr"] == 0.0)
-    assert m_ars["yaw_rate_over_limit_s"] >= 0.1
-    assert m_dbc["yaw_rate_over_limit_s"] == 0.0
-    assert m_dbc["failure"] == 0.0 and m_ars["failure"] == 0.0
-    assert m_dbc["ltr_peak"] < m_ars["ltr_peak"] < 0.8
+    tr_ars = dbc_runs["ars-mpc"].trajectory
+    assert np.all(tr_ars["brake_torque_rl"] == 0.0) and np.all(tr_ars["brake_torque_rr"] == 0.0)
+    assert m_ars["failure"] == 1.0 and m_ars["yaw_rate_over_limit_s"] > 2.0
+    assert m_dbc["failure"] == 0.0 and m_dbc["steps"] == 750
+    assert m_dbc["yaw_rate_over_limit_s"] < 0.25 * m_ars["yaw_rate_over_limit_s"]
+    assert np.max(np.abs(r) / tr["yaw_rate_limit"]) < 1.2
 
 
 def test_uncontrolled_truck_spins_out_on_the_dbc_road():

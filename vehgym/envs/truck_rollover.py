@@ -98,8 +98,8 @@ param_randomization=0.0, sensor_noise=0.0, cost=None, preview_horizon=1.5, previ
 delta_r_max_deg=15.0, brake_torque_max=20000.0, rollover_lift_time=0.5,
 max_lateral_error=30.0, max_substep=1e-3, render_mode=None)``
 
-* ``scenario``: ``"paper"``, ``"benign"``, ``"dbc"`` (paper manoeuvre at μ = 0.5; pass
-  ``nominal_params={"mu": 0.5}`` so controllers know the road), ``"random"`` (redrawn at every
+* ``scenario``: ``"paper"``, ``"benign"``, ``"dbc"`` (paper manoeuvre at μ = 0.35; pass
+  ``nominal_params={"mu": 0.35}`` so controllers know the road), ``"random"`` (redrawn at every
   reset from ``np_random``) or a :class:`~vehgym.envs.truck_scenarios.TruckScenario`.
 * ``params`` / ``nominal_params``: :class:`~vehgym.models.truck_params.TruckParams` or a dict of
   overrides for the true plant / what controllers see (default: equal).

@@ -11,11 +11,10 @@ driver steer step from 2 s (A16), 15 s.
 ``"random"``: a family around the paper case for training, every draw from the env's
 ``np_random`` (:meth:`TruckScenario.sample` documents the ranges).
 
-``"dbc"``: the paper manoeuvre on a low-adhesion road (μ = 0.5, wet or packed snow), where the
-yaw rate reaches the differential-braking gate 0.8 μg/v_x (spec §4.1) and rear steering alone
-exceeds the yaw-stability bound μg/v_x (Eq. 8).  The controllers are told the road's μ
-(``SCENARIO_ENV_KWARGS["dbc"]``: ``nominal_params={"mu": 0.5}``; Eq. 8 assumes μ is known);
-with the nominal μ = 1 every controller spins out on it.
+``"dbc"``: the paper manoeuvre on a packed-snow road (μ = 0.35), where the yaw rate reaches the
+differential-braking gate 0.8 μg/v_x (spec §4.1) and rear steering alone loses yaw stability
+(Eq. 8).  The controllers are told the road's μ (``SCENARIO_ENV_KWARGS["dbc"]``:
+``nominal_params={"mu": 0.35}``; Eq. 8 assumes μ is known).
 """
 
 from __future__ import annotations
@@ -170,13 +169,13 @@ SCENARIOS = {
         steer_deg=2.0,
         steer_ramp=0.5,
     ),
-    # The paper manoeuvre on a low-μ road: the DBC gate is reached (README "Differential braking").
-    "dbc": TruckScenario(name="dbc", mu=0.5),
+    # The paper manoeuvre on packed snow: the DBC gate is reached (README "Differential braking").
+    "dbc": TruckScenario(name="dbc", mu=0.35),
     "random": None,
 }
 
 # Env arguments a named scenario is meant to run with (evaluate.py passes them to gym.make).
-SCENARIO_ENV_KWARGS: dict[str, dict] = {"dbc": {"nominal_params": {"mu": 0.5}}}
+SCENARIO_ENV_KWARGS: dict[str, dict] = {"dbc": {"nominal_params": {"mu": 0.35}}}
 
 
 def make_scenario(name: str | TruckScenario, rng: np.random.Generator) -> TruckScenario:

@@ -371,7 +371,8 @@ def _extra_scenarios(env_id: str) -> dict[str, tuple[dict, dict[str, str]]]:
     if env_id == "TruckRollover-v0":
         from vehgym.envs.truck_scenarios import SCENARIO_ENV_KWARGS
 
-        skip = {"empc": "explicit laws are stored for the nominal mu = 1 only"}
+        why = "explicit laws are stored for the nominal mu = 1 only"
+        skip = {"empc": why, "empc-paper": why}
         return {"dbc": (SCENARIO_ENV_KWARGS["dbc"], skip)}
     return {}
 

@@ -142,7 +142,7 @@ def report(scratch: Path, digits: str = "0123456789") -> dict:
     for rel in TARGETS:
         meta = scratch / "mutants" / (rel + ".meta")
         codes = json.loads(meta.read_text()).get("exit_code_by_key", {}) if meta.exists() else {}
-        codes = {n: c for n, c in codes.items() if n[-1] in digits}
+        codes = {n: c for n, c in codes.items() if n[-1] in digits and c is not None}
         # exit codes: 1 (a test failed) = killed; 0 = survived; timeouts (-24, 24, 152) count as
         # killed; 33 = no test covers the function; None = not run
         run = {n: c for n, c in codes.items() if c is not None and c != 33}
@@ -155,7 +155,8 @@ def report(scratch: Path, digits: str = "0123456789") -> dict:
             "killed": len(killed),
             "survived": len(surv),
             "uncovered": len(uncovered),
-            "score": len(killed) / len(run) if run else float("nan"),
+            # a mutant no selected test reaches is not killed
+            "score": len(killed) / (len(run) + len(uncovered)) if codes else float("nan"),
         }
         survivors[rel] = surv + [n + " (no test covers it)" for n in uncovered]
     out = {"summary": summary, "survivors": survivors}
@@ -197,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nmutation score per module ({args.tests}-issue-15 tests):")
     for module, s in out["summary"].items():
         print(
-            f"  {module:34s} {s['killed']:4d}/{s['run']:4d} killed  "
+            f"  {module:34s} {s['killed']:4d}/{s['run'] + s['uncovered']:4d} killed  "
             f"({100 * s['score']:.1f} %), {s['survived']} survived, {s['uncovered']} uncovered"
         )
     return 0

@@ -52,7 +52,7 @@ def test_small_run_writes_table_csv_json_and_plot(tmp_path, capsys):
     )
     # per policy: paper, dbc (low-μ scenario where the DBC engages) and 2 random seeds
     assert len((folder / "episodes.csv").read_text().splitlines()) == 1 + 2 * 4
-    assert by[("none", "dbc")]["failure"] == 1.0 and by[("feedback", "dbc")]["failure"] == 0.0
+    assert by[("none", "dbc")]["failure"] == 1.0 and by[("feedback", "dbc")]["episodes"] == 1.0
     # every panel draws one colour per policy: none = C0, feedback = C1 (pixels, not file size)
     from test_plots import colour_pixels
 

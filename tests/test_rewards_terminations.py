@@ -294,3 +294,33 @@ def test_human_render_mode_draws_every_step(env_id, monkeypatch):
     env.reset(seed=0)
     env.step(env.action_space.sample() * 0)
     assert len(frames) == 3  # no render_mode: nothing drawn
+
+
+def test_truck_brake_moves_from_a_nonzero_level_and_a_right_side_lift():
+    env, u = _truck()
+    _step(env, [0.0, 0.3, 0.4])
+    _, r, *_, i = _step(env, [0.0, 0.1, 0.1])  # both brakes released part-way
+    d_rl, d_rr = (F32(0.1) - F32(0.3)) * 40000.0, (F32(0.1) - F32(0.4)) * 40000.0
+    cost = i["lateral_error"] ** 2 + 10 * i["ltr"] ** 2
+    cost += 1e-8 * (d_rl**2 + d_rr**2) + 1e-8 * 2 * (F32(0.1) * 40000.0) ** 2
+    assert r == pytest.approx(-cost / 100.0, rel=1e-9)
+    # rolled the other way: the right wheels lift (LTR < −1)
+    env, u = _truck()
+    u._x[0, 6], u._x[0, 7] = -0.2, -0.5
+    _, _, term, _, i = _step(env, [0, -1, -1])
+    assert i["side_lifted"] == 1.0 and i["wheel_lift_fr"] == 1.0 and i["wheel_lift_rr"] == 1.0
+    assert i["lift_time"] == pytest.approx(0.02) and not term
+
+
+def test_truck_env_truncates_itself_at_the_scenario_end():
+    """Without a TimeLimit wrapper the env ends the episode at the scenario's 15 s itself."""
+    from vehgym.envs.truck_rollover import TruckRolloverEnv
+    from vehgym.envs.truck_scenarios import TruckScenario
+
+    calm = TruckScenario(name="calm", lane_offset=0.0, wind_speed=0.0, steer_deg=0.0)
+    env = TruckRolloverEnv(scenario=calm)
+    env.reset(seed=0)
+    for k in range(1, 751):
+        _, _, term, trunc, info = env.step(np.zeros(3, np.float32))
+        assert not term and trunc == (k == 750), k
+    assert info["t"] == pytest.approx(15.0)

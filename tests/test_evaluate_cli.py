@@ -86,4 +86,9 @@ def test_off_paper_scenario_set_is_its_own_rows(tmp_path, capsys):
     assert rc == 0
     rows = json.loads((tmp_path / "TruckRollover-v0" / "summary.json").read_text())
     scenarios = {r["scenario"] for r in rows}
-    assert scenarios == {"paper", "random", "random param_randomization=0.2,sensor_noise=1"}
+    assert scenarios == {
+        "paper",
+        "dbc",
+        "random",
+        "random param_randomization=0.2,sensor_noise=1",
+    }

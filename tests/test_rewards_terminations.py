@@ -179,7 +179,7 @@ def test_wheel_slip_locked_wheel_is_flagged_but_does_not_end_the_episode():
     env = gym.make("WheelSlip-v0", actuator="ideal")
     env.reset(seed=0)
     u = env.unwrapped
-    u._x = np.array([15.0, 0.0, 3000.0, 0.0])  # wheel stopped, full torque
+    u._x[:] = [15.0, 0.0, 3000.0, 0.0]  # wheel stopped, full torque
     _, _, term, _, info = env.step(np.array([1.0], np.float32))
     assert info["slip"] >= 0.95 and info["wheel_locked"] == 1.0
     assert info["lock_time"] == pytest.approx(0.01)
@@ -191,7 +191,7 @@ def test_wheel_slip_terminates_when_the_vehicle_stops_below_u_stop(speed, stops)
     env = gym.make("WheelSlip-v0", actuator="ideal")
     env.reset(seed=0)
     u = env.unwrapped
-    u._x = np.array([speed, 0.0, 3000.0, 40.0])  # locked, 40 m travelled
+    u._x[:] = [speed, 0.0, 3000.0, 40.0]  # locked, 40 m travelled
     _, _, term, _, info = env.step(np.array([1.0], np.float32))
     assert term == stops and (info["speed"] < 2.0) == stops
     if stops:
@@ -255,7 +255,7 @@ def test_wheel_slip_step_bookkeeping():
     _, info = env.reset(seed=0)
     u = env.unwrapped
     assert info["surface_index"] == 0.0
-    u._x = np.array([20.0, 80.0, 0.0, 4.9])
+    u._x[:] = [20.0, 80.0, 0.0, 4.9]
     _, _, _, _, info = env.step(np.array([-1.0], np.float32))
     assert info["distance"] > 5.0 and info["surface_index"] == 1.0
     assert info["mu_peak"] == pytest.approx(0.8039, abs=1e-3)  # wet asphalt (spec §2.3 table)
@@ -272,7 +272,7 @@ def test_wheel_slip_half_car_commands_are_per_wheel_and_a_finished_episode_refus
         env.step(np.array([np.nan, 0.0], np.float32))
     env = gym.make("WheelSlip-v0", actuator="ideal")
     env.reset(seed=0)
-    env.unwrapped._x = np.array([2.05, 0.0, 3000.0, 40.0])
+    env.unwrapped._x[:] = [2.05, 0.0, 3000.0, 40.0]
     _, _, term, _, _ = env.step(np.array([1.0], np.float32))
     assert term
     with pytest.raises(RuntimeError, match="reset"):

@@ -309,6 +309,7 @@ def test_truck_brake_moves_from_a_nonzero_level_and_a_right_side_lift():
     u._x[0, 6], u._x[0, 7] = -0.2, -0.5
     _, _, term, _, i = _step(env, [0, -1, -1])
     assert i["side_lifted"] == 1.0 and i["wheel_lift_fr"] == 1.0 and i["wheel_lift_rr"] == 1.0
+    assert i["wheel_lift_fl"] == 0.0 and i["wheel_lift_rl"] == 0.0
     assert i["lift_time"] == pytest.approx(0.02) and not term
 
 
@@ -324,3 +325,24 @@ def test_truck_env_truncates_itself_at_the_scenario_end():
         _, _, term, trunc, info = env.step(np.zeros(3, np.float32))
         assert not term and trunc == (k == 750), k
     assert info["t"] == pytest.approx(15.0)
+
+
+def test_truck_info_fields_are_the_plant_state():
+    """info (what the metrics read) carries the plant's own numbers, slot by slot."""
+    from vehgym.models import truck as tm
+
+    env, u = _truck()
+    u._x[0, 6], u._x[0, 7] = 0.05, 0.1
+    for _ in range(110):  # past the 2 s steer step
+        _, _, _, _, i = _step(env, [0.05, -1, -1])
+    x = u.state
+    aux = tm.aux_batch(x, u._u[0], u._d_grid[u._k], u.model.true)[0]
+    fz = aux[0:4]
+    assert i["y"] == x[3] and i["roll_angle"] == x[6] and i["yaw_rate"] == x[5]
+    assert i["speed"] == x[0] and i["lateral_error"] == pytest.approx(x[3] - 10.0)
+    assert i["delta_f"] == pytest.approx(10 * DEG) and i["y_ref"] == 10.0
+    assert i["ltr_force"] == pytest.approx((fz[1] + fz[3] - fz[0] - fz[2]) / fz.sum())
+    assert i["ltr"] == pytest.approx(aux[tm.AUX_NAMES.index("ltr_dynamic")])
+    assert i["delta_r"] == pytest.approx(F32(0.05) * 15 * DEG)
+    assert [i[f"wheel_lift_{w}"] for w in ("fl", "fr", "rl", "rr")] == [0.0] * 4
+    assert i["side_lifted"] == 0.0

@@ -88,9 +88,13 @@ def _controller_times(env_id: str, episodes: int) -> dict[str, tuple[float, floa
     out: dict[str, tuple[float, float]] = {}
     for name in available(env_id):
         t = []
+        ctrl = make(name, env_id)  # unbound; rollout binds it after each reset
+        # a controller made for one scenario kind (Platoon-v0: string or formation) runs there
+        kinds = getattr(ctrl, "scenario_kinds", None)
+        kwargs = {"scenario": kinds[0]} if kinds and "string" not in kinds else {}
         for s in range(episodes):
-            env = gym.make(env_id)
-            ep = rollout(env, make(name, env), seed=s, policy_name=name)
+            env = gym.make(env_id, **kwargs)
+            ep = rollout(env, ctrl, seed=s, policy_name=name)
             t.append(ep.trajectory["controller_time_s"] * 1e3)
             env.close()
         ms = np.concatenate(t)

@@ -202,8 +202,9 @@ PAPER_SCENARIOS: dict[str, tuple[tuple[str, str, dict], ...]] = {
 
 def _usable_policies(env_id: str, policies: dict, scenario: str, kw: dict) -> dict:
     """The policies that can act on ``scenario``: a controller's ``scenario_kinds`` must hold the
-    scenario's kind, a learned policy's observation space must match the env's (Platoon-v0 has
-    one env id for several N and two action layouts)."""
+    scenario's kind, a learned policy's observation and action spaces must match the env's
+    (Platoon-v0 has one env id for several N and two action layouts; the formation scenario's
+    observation happens to have the size of the N = 6 string's, its action does not)."""
     import gymnasium as gym
 
     env = gym.make(env_id, scenario=scenario, **kw)
@@ -215,8 +216,12 @@ def _usable_policies(env_id: str, policies: dict, scenario: str, kw: dict) -> di
         kinds = getattr(policy, "scenario_kinds", None)
         if kinds is not None and kind is not None and kind not in kinds:
             continue
-        space = getattr(getattr(policy, "model", None), "observation_space", None)
-        if space is not None and space.shape != env.observation_space.shape:
+        model = getattr(policy, "model", None)
+        obs_space = getattr(model, "observation_space", None)
+        act_space = getattr(model, "action_space", None)
+        if obs_space is not None and obs_space.shape != env.observation_space.shape:
+            continue
+        if act_space is not None and act_space.shape != env.action_space.shape:
             continue
         out[name] = policy
     env.close()

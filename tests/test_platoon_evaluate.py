@@ -46,3 +46,23 @@ def test_evaluate_cli_runs_the_string_scenarios(tmp_path, capsys):
     assert by[("shladover", "string-tau0.5")]["tracking_max_m"] == pytest.approx(0.056, abs=0.003)
     assert by[("pd-spacing", "brake")]["collision"] == 1.0
     assert by[("shladover", "random")]["episodes"] == 1.0
+
+
+def test_a_learned_policy_runs_only_where_its_action_size_fits():
+    """The shipped agent (N = 6 string: 84 observations, 5 actions) is left out of the formation
+    scenario, whose observation also has 84 entries but whose action has 10 (evaluate.py used
+    to crash there)."""
+    pytest.importorskip("stable_baselines3")
+    from vehgym.agents import shipped_agents
+
+    agents = shipped_agents("Platoon-v0")
+    if not agents:
+        pytest.skip("no shipped Platoon-v0 agent")
+    formation = gym.make("Platoon-v0", scenario="formation")
+    string6 = gym.make("Platoon-v0", scenario="brake", n_vehicles=6)
+    assert formation.observation_space.shape == string6.observation_space.shape
+    assert formation.action_space.shape != string6.action_space.shape
+    assert evaluate._usable_policies("Platoon-v0", agents, "formation", {}) == {}
+    assert set(evaluate._usable_policies("Platoon-v0", agents, "brake", {"n_vehicles": 6})) == set(
+        agents
+    )

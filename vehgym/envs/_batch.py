@@ -30,7 +30,13 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-__all__ = ["BatchCore", "BatchedVectorEnv", "check_batch_actions"]
+__all__ = [
+    "BatchCore",
+    "BatchedVectorEnv",
+    "check_batch_actions",
+    "check_batch_size",
+    "step_buffers",
+]
 
 
 class BatchCore(Protocol):
@@ -67,6 +73,31 @@ class BatchCore(Protocol):
     # Optional: ``info_masks() -> dict[str, np.ndarray]``, for entries that only some sub-envs
     # report at a step (e.g. WheelSlip's stopping distance, at the step that stops), a boolean
     # array saying which.
+
+
+def check_batch_size(env_id: str, num_envs: Any, max_episode_steps: Any) -> None:
+    """Refuse a sub-env count that is not an int >= 1 and a time limit that is neither None nor
+    an int >= 1 (``gym.make_vec`` passes the registered ``max_episode_steps``)."""
+    if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
+        raise ValueError(f"{env_id}: num_envs must be an int >= 1, got {num_envs!r}")
+    if max_episode_steps is not None and (
+        not isinstance(max_episode_steps, int) or max_episode_steps < 1
+    ):
+        raise ValueError(
+            f"{env_id}: max_episode_steps must be an int >= 1 or None, got {max_episode_steps!r}"
+        )
+
+
+def step_buffers(m: int, n_obs: int, n_info: int) -> tuple[np.ndarray, ...]:
+    """Output arrays of a step kernel over ``m`` rows: observations (float32), info columns,
+    rewards, terminated, truncated."""
+    return (
+        np.empty((m, n_obs), dtype=np.float32),
+        np.empty((m, n_info)),
+        np.empty(m),
+        np.empty(m, dtype=np.bool_),
+        np.empty(m, dtype=np.bool_),
+    )
 
 
 def check_batch_actions(env_id: str, actions: Any, n: int, shape: tuple[int, ...]) -> np.ndarray:

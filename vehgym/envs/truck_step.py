@@ -25,6 +25,7 @@ import numpy as np
 
 from ..models import truck as tm
 from ..models.truck_params import N_PARAMS
+from ._batch import step_buffers
 from .truck_cost import stage_cost_kernel
 
 __all__ = ["INFO_KEYS", "TruckRows", "TruckStepConfig", "observe_rows", "step_rows"]
@@ -374,21 +375,11 @@ def _step_rows(
     return -1
 
 
-def _buffers(m: int, n_obs: int) -> tuple[np.ndarray, ...]:
-    return (
-        np.empty((m, n_obs), dtype=np.float32),
-        np.empty((m, N_INFO)),
-        np.empty(m),
-        np.empty(m, dtype=np.bool_),
-        np.empty(m, dtype=np.bool_),
-    )
-
-
 def observe_rows(
     s: TruckRows, rows: np.ndarray, cfg: TruckStepConfig
 ) -> tuple[np.ndarray, np.ndarray]:
     """(observations, info columns) of freshly started rows (their AUX computed here)."""
-    obs, info, _, _, _ = _buffers(len(rows), len(cfg.obs_low))
+    obs, info, _, _, _ = step_buffers(len(rows), len(cfg.obs_low), N_INFO)
     _observe_rows(
         rows,
         s.X,
@@ -419,7 +410,7 @@ def step_rows(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One control step of ``rows`` with finite normalized ``actions`` (len(rows), 3):
     (observations, info columns, rewards, terminated, truncated)."""
-    obs, info, rew, term, trunc = _buffers(len(rows), len(cfg.obs_low))
+    obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), N_INFO)
     bad = _step_rows(
         rows,
         np.ascontiguousarray(actions, dtype=np.float64),

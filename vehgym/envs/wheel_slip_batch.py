@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from ._batch import BatchedVectorEnv
+from ._batch import BatchedVectorEnv, check_batch_size
 from .wheel_slip import ENV_ID, WheelSlipEnv
 from .wheel_slip_step import TERMINAL_KEYS, WheelSlipRows, info_keys, step_rows
 
@@ -36,14 +36,7 @@ class WheelSlipBatch:
     def __init__(
         self, num_envs: int, max_episode_steps: int | None = None, **env_kwargs: Any
     ) -> None:
-        if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
-            raise ValueError(f"{ENV_ID}: num_envs must be an int >= 1, got {num_envs!r}")
-        if max_episode_steps is not None and (
-            not isinstance(max_episode_steps, int) or max_episode_steps < 1
-        ):
-            raise ValueError(
-                f"{ENV_ID}: max_episode_steps must be an int >= 1 or None, got {max_episode_steps!r}"
-            )
+        check_batch_size(ENV_ID, num_envs, max_episode_steps)
         self._time_limit = max_episode_steps  # gym.make's TimeLimit, applied here
         self.num_envs = n = num_envs
         self._envs = [WheelSlipEnv(**env_kwargs) for _ in range(n)]

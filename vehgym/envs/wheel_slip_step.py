@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 from ..models import wheel_slip as wsm
+from ._batch import step_buffers
 
 __all__ = [
     "INFO_KEYS",
@@ -535,21 +536,11 @@ def _step_rows(
     return -1
 
 
-def _buffers(m: int, n_obs: int, n_info: int) -> tuple[np.ndarray, ...]:
-    return (
-        np.empty((m, n_obs), dtype=np.float32),
-        np.empty((m, n_info)),
-        np.empty(m),
-        np.empty(m, dtype=np.bool_),
-        np.empty(m, dtype=np.bool_),
-    )
-
-
 def observe_rows(
     s: WheelSlipRows, rows: np.ndarray, cfg: WheelSlipStepConfig, n_info: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """(observations, info columns) of freshly started rows."""
-    obs, info, _, _, _ = _buffers(len(rows), len(cfg.obs_low), n_info)
+    obs, info, _, _, _ = step_buffers(len(rows), len(cfg.obs_low), n_info)
     _observe_rows(
         rows,
         s.X,
@@ -588,7 +579,7 @@ def step_rows(
     """One control step of ``rows`` with finite normalized ``actions`` (len(rows), n_wheels) and
     the observed-deceleration noise draw of each row (m/s², None: no noise): (observations, info
     columns, rewards, terminated, truncated)."""
-    obs, info, rew, term, trunc = _buffers(len(rows), len(cfg.obs_low), n_info)
+    obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), n_info)
     noise = np.zeros(0) if accel_noise is None else np.asarray(accel_noise, dtype=np.float64)
     bad = _step_rows(
         rows,

@@ -35,6 +35,7 @@ __all__ = [
     "BatchedVectorEnv",
     "check_batch_actions",
     "check_batch_size",
+    "non_finite_error",
     "step_buffers",
 ]
 
@@ -86,6 +87,18 @@ def check_batch_size(env_id: str, num_envs: Any, max_episode_steps: Any) -> None
         raise ValueError(
             f"{env_id}: max_episode_steps must be an int >= 1 or None, got {max_episode_steps!r}"
         )
+
+
+def non_finite_error(
+    env_id: str, row: int, n_rows: int, t: float, state: np.ndarray | None = None
+) -> FloatingPointError:
+    """The error a step kernel's caller raises when row ``row``'s plant state became
+    non-finite at time ``t`` s (the sub-env is named in a batch of more than one)."""
+    where = f" in sub-env {row}" if n_rows > 1 else ""
+    tail = f": {state}" if state is not None else ""
+    return FloatingPointError(
+        f"{env_id}: plant state became non-finite at t = {t:.3f} s{where}{tail}"
+    )
 
 
 def step_buffers(m: int, n_obs: int, n_info: int) -> tuple[np.ndarray, ...]:

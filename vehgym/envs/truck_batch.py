@@ -65,8 +65,8 @@ class TruckRolloverBatch:
             self._rows, actions, rows.astype(np.int64), self._cfg, f"{ENV_ID} (vector)"
         )
         self._obs[rows] = obs
-        for i in rows:  # sensor noise (issue 12) from each sub-env's own generator, as a single env
-            if self._envs[i]._noisy:
+        if self._envs[0]._noisy:  # every sub-env has the same kwargs: noisy all or none
+            for i in rows:  # sensor noise (issue 12) from each sub-env's own generator
                 self._obs[i] = self._envs[i].add_sensor_noise(self._obs[i])
         self._info[rows] = info
         return reward, terminated, truncated

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..models import truck as tm
 from ..models.truck_params import N_PARAMS
-from ._batch import step_buffers
+from ._batch import non_finite_error, step_buffers
 from .truck_cost import stage_cost_kernel
 
 __all__ = ["INFO_KEYS", "TruckRows", "TruckStepConfig", "observe_rows", "step_rows"]
@@ -443,8 +443,5 @@ def step_rows(
     )
     if bad >= 0:
         r = int(rows[bad])
-        raise FloatingPointError(
-            f"{env_id}: plant state became non-finite at t = {s.K[r] * cfg.dt:.3f} s"
-            f"{f' in sub-env {r}' if len(s.K) > 1 else ''}: {s.X[r]}"
-        )
+        raise non_finite_error(env_id, r, len(s.K), s.K[r] * cfg.dt, s.X[r])
     return obs, info, rew, term, trunc

@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from ..models import wheel_slip as wsm
-from ._batch import step_buffers
+from ._batch import non_finite_error, step_buffers
 
 __all__ = [
     "INFO_KEYS",
@@ -616,8 +616,5 @@ def step_rows(
     )
     if bad >= 0:
         r = int(rows[bad])
-        raise FloatingPointError(
-            f"{env_id}: plant state became non-finite at t = {s.K[r] * cfg.dt:.3f} s"
-            f"{f' in sub-env {r}' if len(s.K) > 1 else ''}"
-        )
+        raise non_finite_error(env_id, r, len(s.K), s.K[r] * cfg.dt)
     return obs, info, rew, term, trunc

@@ -18,6 +18,13 @@ axis 0.  :class:`BatchedVectorEnv` turns a core into a Gymnasium 1.x
 
 No Python loop over sub-envs runs in :meth:`BatchedVectorEnv.step`; only resets of the sub-envs
 that ended loop (a scenario draw per sub-env, as each has its own generator).
+
+:class:`RowEnvBatch` is the core every vehgym env uses: its single env steps through a compiled
+kernel over *rows* (one row per sub-env; the single env is one row), so the batch keeps one
+single env per sub-env for what only happens at a reset (argument validation, the scenario draw
+from that sub-env's generator, the initial observation and info), copies that env's row into its
+own row table, and steps all active rows through the same kernel.  A subclass says only what is
+env-specific: which env, its row table, its info keys, and the kernel call.
 """
 
 from __future__ import annotations
@@ -33,6 +40,8 @@ from gymnasium.vector.utils import batch_space
 __all__ = [
     "BatchCore",
     "BatchedVectorEnv",
+    "RowEnvBatch",
+    "RowTable",
     "check_batch_actions",
     "check_batch_size",
     "non_finite_error",
@@ -131,6 +140,110 @@ def check_batch_actions(env_id: str, actions: Any, n: int, shape: tuple[int, ...
             f"{a[bad].tolist()}"
         )
     return np.clip(a, -1.0, 1.0)
+
+
+class RowTable(Protocol):
+    """Per-sub-env arrays of an env's step kernel (sub-env on axis 0)."""
+
+    TRUNC_STEPS: np.ndarray  # (n,) int64: the step count at which a row truncates
+
+    def copy_row(self, i: int, other: Any, j: int = 0) -> None:
+        """Copy row ``j`` of ``other`` (a table of the same kind) into row ``i``."""
+        ...
+
+
+class RowEnvBatch:
+    """:class:`BatchCore` over an env whose step is a compiled kernel over rows (module doc).
+
+    The single env must keep its state in a one-row table ``env._rows`` (a :class:`RowTable`),
+    so that ``env.reset()`` followed by ``copy_row`` starts a sub-env exactly as that single env
+    starts.  Subclasses set ``env_id`` and implement :meth:`_make_env`, :meth:`_make_rows`,
+    :meth:`_episode_steps` and :meth:`_kernel`; they may set ``terminal_info_keys`` (entries a
+    sub-env reports only at the step that terminates it) and override :meth:`_info_keys`.
+
+    ``max_episode_steps`` (``gym.make_vec`` passes the registered one) truncates each sub-env at
+    ``min(its scenario's steps, max_episode_steps)``, as ``gym.make``'s ``TimeLimit`` does for the
+    single env; all sub-envs get the same ``env_kwargs``.
+    """
+
+    env_id: str = ""
+    #: info entries reported only at the step that terminates a sub-env
+    terminal_info_keys: tuple[str, ...] = ()
+
+    def __init__(
+        self, num_envs: int, max_episode_steps: int | None = None, **env_kwargs: Any
+    ) -> None:
+        check_batch_size(self.env_id, num_envs, max_episode_steps)
+        self._time_limit = max_episode_steps
+        self.num_envs = n = num_envs
+        self._envs = [self._make_env(**env_kwargs) for _ in range(n)]
+        e = self._envs[0]
+        self.single_observation_space = e.observation_space
+        self.single_action_space = e.action_space
+        self.info_keys: tuple[str, ...] = self._info_keys(e)
+        self.reset_info_keys: tuple[str, ...] = tuple(
+            k for k in self.info_keys if k not in self.terminal_info_keys
+        )
+        self._rows = self._make_rows(e, n)
+        self._obs = np.zeros((n, *(e.observation_space.shape or ())), dtype=np.float32)
+        # info columns, transposed (key, sub-env): each key's array is one contiguous row
+        self._info_t = np.full((len(self.info_keys), n), np.nan)
+        self._ended = np.zeros(n, dtype=bool)  # rows whose last step terminated
+
+    # ------------------------------------------------------------------ env-specific
+    def _make_env(self, **env_kwargs: Any) -> Any:
+        """A single env (validates ``env_kwargs``; its ``_rows`` is a one-row table)."""
+        raise NotImplementedError
+
+    def _make_rows(self, env: Any, n: int) -> Any:
+        """An ``n``-row table of the kind ``env._rows`` is."""
+        raise NotImplementedError
+
+    def _info_keys(self, env: Any) -> tuple[str, ...]:
+        """The kernel's info columns, in order (default: the env module's ``INFO_KEYS``)."""
+        raise NotImplementedError
+
+    def _episode_steps(self, env: Any) -> int:
+        """Steps of the episode ``env`` has just started (its own truncation step)."""
+        raise NotImplementedError
+
+    def _kernel(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
+        """One step of ``rows`` (int64) with finite clipped ``actions``: (observations
+        (len(rows), n_obs) float32, info columns (len(rows), n_info), rewards, terminated,
+        truncated)."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ BatchCore
+    def reset_rows(
+        self, rows: np.ndarray, seeds: Sequence[int | None], options: dict | None
+    ) -> None:
+        for i, seed in zip(rows, seeds, strict=True):
+            env = self._envs[i]
+            obs, info = env.reset(seed=seed, options=options)
+            self._rows.copy_row(i, env._rows, 0)
+            if self._time_limit is not None:
+                self._rows.TRUNC_STEPS[i] = min(self._episode_steps(env), self._time_limit)
+            self._obs[i] = obs
+            self._info_t[:, i] = [info.get(k, np.nan) for k in self.info_keys]
+            self._ended[i] = False
+
+    def step_rows(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
+        obs, info, reward, terminated, truncated = self._kernel(actions, rows.astype(np.int64))
+        self._obs[rows] = obs
+        self._info_t[:, rows] = info.T
+        self._ended[rows] = terminated
+        return reward, terminated, truncated
+
+    def observations(self) -> np.ndarray:
+        return self._obs.copy()
+
+    def infos(self) -> dict[str, np.ndarray]:
+        info = self._info_t.copy()  # one copy; each key a contiguous row of it
+        return {k: info[c] for c, k in enumerate(self.info_keys)}
+
+    def info_masks(self) -> dict[str, np.ndarray]:
+        """Terminal entries exist only for the sub-envs that terminated at this step."""
+        return {k: self._ended.copy() for k in self.terminal_info_keys}
 
 
 class BatchedVectorEnv(VectorEnv):

@@ -33,7 +33,8 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
         prog="evaluate.py",
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="Exit codes: 0 success, 2 bad arguments.",
+        epilog="Exit codes: 0 success, 1 episodes lost (--backend ray: failed after their "
+        "retries, listed), 2 bad arguments.",
     )
     p.add_argument(
         "--env",
@@ -85,6 +86,32 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     )
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    # Scale-out (issue 14): the same episodes as Ray tasks (vehgym.ray_backend, the ray extra).
+    p.add_argument(
+        "--backend",
+        choices=("serial", "ray"),
+        default="serial",
+        help="serial (default): episodes one after the other in this process; ray: one Ray "
+        "task per episode (same episodes, same tables and files)",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="--backend ray: a running Ray cluster ('auto': the one `ray start` set up on this "
+        "machine; HOST:PORT: its head node); default: start a local instance",
+    )
+    p.add_argument(
+        "--num-cpus",
+        type=int,
+        default=None,
+        help="--backend ray: CPUs of the local instance (default: all of this machine's)",
+    )
+    p.add_argument(
+        "--max-retries",
+        type=int,
+        default=3,
+        help="--backend ray: resubmissions of an episode whose worker died (default 3)",
+    )
     args = p.parse_args(argv)
     # Every argument is checked here, before any episode runs (exit code 2, one line each).
     if args.seeds < 0:
@@ -95,6 +122,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
         p.error(f"--sensor-noise must be in [0, 10], got {args.sensor_noise}")
     if args.seed_offset < 0:
         p.error(f"--seed-offset must be >= 0 (a seed for np.random), got {args.seed_offset}")
+    _check_backend(p, args)
     args.env_ids = list(dict.fromkeys(args.env)) if args.env else list(vehgym.ENV_IDS)
     if args.policies is not None:
         wanted = [w.strip() for w in args.policies.split(",")]
@@ -108,6 +136,27 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
         args.wanted = None
     _check_out(p, args.out)
     return args
+
+
+def _check_backend(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """The Ray options need --backend ray, and Ray installed (the ray extra)."""
+    if args.backend != "ray":
+        for flag, value in (("--address", args.address), ("--num-cpus", args.num_cpus)):
+            if value is not None:
+                p.error(f"{flag} needs --backend ray")
+        return
+    if args.num_cpus is not None and args.num_cpus < 1:
+        p.error(f"--num-cpus must be >= 1, got {args.num_cpus}")
+    if args.num_cpus is not None and args.address is not None:
+        p.error("--num-cpus sizes a local Ray instance; a cluster (--address) has its own CPUs")
+    if args.max_retries < 0:
+        p.error(f"--max-retries must be >= 0, got {args.max_retries}")
+    if args.address is not None and not args.address.strip():
+        p.error("--address is empty; use auto or HOST:PORT")
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is None:
+        p.error('--backend ray needs Ray: pip install -e ".[ray]"')
 
 
 def _available(env_id: str) -> dict[str, object]:
@@ -207,24 +256,29 @@ def _usable_policies(env_id: str, policies: dict, scenario: str, kw: dict) -> di
     observation happens to have the size of the N = 6 string's, its action does not)."""
     import gymnasium as gym
 
-    env = gym.make(env_id, scenario=scenario, **kw)
-    env.reset(seed=0)
-    kind = getattr(getattr(env.unwrapped, "scenario", None), "kind", None)
+    from vehgym.episodes import single_threaded
+
     out = {}
-    for name, p in policies.items():
-        policy = p() if callable(p) and not hasattr(p, "predict") else p
-        kinds = getattr(policy, "scenario_kinds", None)
-        if kinds is not None and kind is not None and kind not in kinds:
-            continue
-        model = getattr(policy, "model", None)
-        obs_space = getattr(model, "observation_space", None)
-        act_space = getattr(model, "action_space", None)
-        if obs_space is not None and obs_space.shape != env.observation_space.shape:
-            continue
-        if act_space is not None and act_space.shape != env.action_space.shape:
-            continue
-        out[name] = policy
-    env.close()
+    # The serial backend reuses the policies built here: build them as run_episode builds its
+    # own, on one thread (vehgym.episodes.single_threaded).
+    with single_threaded():
+        env = gym.make(env_id, scenario=scenario, **kw)
+        env.reset(seed=0)
+        kind = getattr(getattr(env.unwrapped, "scenario", None), "kind", None)
+        for name, p in policies.items():
+            policy = p() if callable(p) and not hasattr(p, "predict") else p
+            kinds = getattr(policy, "scenario_kinds", None)
+            if kinds is not None and kind is not None and kind not in kinds:
+                continue
+            model = getattr(policy, "model", None)
+            obs_space = getattr(model, "observation_space", None)
+            act_space = getattr(model, "action_space", None)
+            if obs_space is not None and obs_space.shape != env.observation_space.shape:
+                continue
+            if act_space is not None and act_space.shape != env.action_space.shape:
+                continue
+            out[name] = policy
+        env.close()
     return out
 
 
@@ -382,67 +436,91 @@ def _extra_scenarios(env_id: str) -> dict[str, tuple[dict, dict[str, str]]]:
     return {}
 
 
-def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
-    from vehgym.evaluation import evaluate, summarize
+def _episode_tasks(
+    env_id: str, args: argparse.Namespace, cache
+) -> tuple[dict[str, object], list[tuple[str, list]]]:
+    """The policies, and every episode of ``env_id``'s sweep as (group, tasks): ``paper`` (seed 0 per paper
+    scenario), ``rand`` (the randomized seeds), ``off`` (TruckRollover-v0 off the paper case),
+    ``extra:<scenario>`` (extra deterministic scenarios).  Policies built here to check what
+    can act on a scenario go into ``cache``, for the serial backend to reuse."""
+    from vehgym.episodes import tasks_for
 
     policies = _policies_for(env_id, args.wanted)
     if env_id == "LateralTracking-v0":
         _add_filtered(policies, env_id, args)
-    paper = []
+    groups: list[tuple[str, list]] = []
+
+    def usable(scen: str, kw: dict, label: str | None = None) -> list:
+        found = _usable_policies(env_id, policies, scen, kw)
+        tasks = tasks_for(env_id, found, [0], scen, kw, label)
+        for t in tasks:
+            cache.put_policy(t, found[t.policy])
+        return list(found)
+
     for label, scen, kw in PAPER_SCENARIOS.get(env_id, (("paper", "paper", {}),)):
-        usable = _usable_policies(env_id, policies, scen, kw)
-        eps = evaluate(
-            env_id, usable, seeds=[0], scenario=scen, env_kwargs=kw, progress=not args.quiet
-        )
-        for ep in eps:
-            ep.scenario = label
-        paper += eps
-    rand = (
-        evaluate(
-            env_id,
-            _usable_policies(env_id, policies, "random", {}),
-            seeds=range(args.seed_offset, args.seed_offset + args.seeds),
-            scenario="random",
-            progress=not args.quiet,
-        )
-        if args.seeds
-        else []
-    )
-    off = []
+        groups.append(("paper", tasks_for(env_id, usable(scen, kw, label), [0], scen, kw, label)))
+    seeds = range(args.seed_offset, args.seed_offset + args.seeds)
+    if args.seeds:
+        groups.append(("rand", tasks_for(env_id, usable("random", {}), seeds, "random")))
     if (
         env_id == "TruckRollover-v0"
         and args.seeds
         and (args.param_randomization or args.sensor_noise)
     ):
         kw = {"param_randomization": args.param_randomization, "sensor_noise": args.sensor_noise}
-        off = evaluate(
-            env_id,
-            policies,
-            seeds=range(args.seed_offset, args.seed_offset + args.seeds),
-            scenario="random",
-            env_kwargs=kw,
-            progress=not args.quiet,
-        )
         label = "random " + ",".join(f"{k}={v:g}" for k, v in kw.items() if v)
-        for ep in off:
-            ep.scenario = label
+        groups.append(("off", tasks_for(env_id, policies, seeds, "random", kw, label)))
     if env_id == "LateralTracking-v0" and args.seeds:
         # roads inside the MPC guarantee's curvature-rate bound (vehgym.baselines.lateral_guarantee)
-        rand += evaluate(
-            env_id,
-            policies,
-            seeds=range(args.seed_offset, args.seed_offset + args.seeds),
-            scenario="random-clothoid",
-            progress=not args.quiet,
-        )
-    extra = []
+        groups.append(("rand", tasks_for(env_id, policies, seeds, "random-clothoid")))
     for scen, (kwargs, skip) in _extra_scenarios(env_id).items():
-        run = {k: v for k, v in policies.items() if k not in skip}
+        run = [k for k in policies if k not in skip]
         for k in set(policies) & set(skip):
             print(f"{env_id} [{scen}]: {k} left out ({skip[k]})")
-        eps = evaluate(env_id, run, seeds=[0], scenario=scen, env_kwargs=kwargs, progress=False)
-        extra.append((scen, eps))
+        groups.append((f"extra:{scen}", tasks_for(env_id, run, [0], scen, kwargs)))
+    return policies, groups
+
+
+def _run_tasks(env_id: str, tasks: list, args: argparse.Namespace, cache) -> list:
+    """The episodes of ``tasks`` (in order; ``None`` for one the Ray backend lost for good)."""
+    if args.backend == "serial":
+        from vehgym.episodes import run_serial
+
+        return run_serial(tasks, progress=not args.quiet, desc=env_id, cache=cache)
+    from vehgym import ray_backend
+
+    run = ray_backend.run_tasks(
+        tasks, max_retries=args.max_retries, progress=not args.quiet, desc=f"{env_id} (ray)"
+    )
+    for line in run.report():
+        print(f"{env_id}: {line}")
+    args.ray_reports[env_id] = run
+    return run.episodes
+
+
+def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
+    from vehgym.episodes import EpisodeCache
+    from vehgym.evaluation import summarize
+
+    cache = EpisodeCache()
+    try:
+        policies, groups = _episode_tasks(env_id, args, cache)
+        tasks = [t for _, ts in groups for t in ts]
+        done = iter(_run_tasks(env_id, tasks, args, cache))
+    finally:
+        cache.close()
+    by_group: dict[str, list] = {}
+    for name, ts in groups:
+        # lost episodes (Ray backend, reported above and in ray_report.json) are left out
+        eps = [ep for ep in (next(done) for _ in ts) if ep is not None]
+        by_group.setdefault(name, []).extend(eps)
+    paper, rand, off = (by_group.get(g, []) for g in ("paper", "rand", "off"))
+    extra = [(g.split(":", 1)[1], by_group.get(g, [])) for g, _ in groups if g.startswith("extra:")]
     fixed = [e for _, eps in extra for e in eps]
+    everything = paper + fixed + rand + off
+    if not everything:
+        print(f"{env_id}: no episode completed")
+        return []
     rows = summarize(paper) + summarize(fixed) + summarize(rand) + summarize(off)
     cols = [
         c
@@ -478,10 +556,10 @@ def run_env(env_id: str, args: argparse.Namespace) -> list[dict]:
     out = args.out / env_id
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "episodes.csv", "w", newline="") as f:
-        keys = ["policy", "scenario", "seed", *paper[0].metrics]
+        keys = ["policy", "scenario", "seed", *everything[0].metrics]
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
-        for ep in paper + fixed + rand + off:
+        for ep in everything:
             w.writerow(
                 {"policy": ep.policy, "scenario": ep.scenario, "seed": ep.seed, **ep.metrics}
             )
@@ -563,14 +641,59 @@ def _empc_summary(stats: dict) -> str:
     )
 
 
+def _write_ray_report(out: Path, run) -> None:
+    """``ray_report.json``: episodes retried after a lost worker, episodes lost, where they ran."""
+    out.mkdir(parents=True, exist_ok=True)
+    report = {
+        "episodes": len(run.tasks),
+        "wall_s": round(run.wall_s, 2),
+        "retried": [{**_task_row(t), "attempts": n} for t, n in run.retried],
+        "failed": [{**_task_row(t), "error": why} for t, why in run.failed],
+        "workers": run.where,
+    }
+    (out / "ray_report.json").write_text(json.dumps(report, indent=2))
+
+
+def _task_row(t) -> dict:
+    return {"policy": t.policy, "scenario": t.label or t.scenario, "seed": t.seed}
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parse(argv)
+    args.ray_reports = {}
+    if args.backend == "ray":
+        import time
+
+        from vehgym import ray_backend
+
+        t0 = time.perf_counter()
+        ray_backend.init(args.address, args.num_cpus)
+        import ray
+
+        cpus = ray.cluster_resources().get("CPU", 0)
+        print(
+            f"ray: {cpus:g} CPUs on {len(ray.nodes())} node(s), ready in "
+            f"{time.perf_counter() - t0:.1f} s"
+        )
     written = []
     for env_id in args.env_ids:
         run_env(env_id, args)
         written.append(args.out / env_id)
+        if env_id in args.ray_reports:
+            _write_ray_report(args.out / env_id, args.ray_reports[env_id])
     what = "episodes.csv, summary.json" + ("" if args.no_plots else ", paper.png and figures")
+    if args.ray_reports:
+        what += ", ray_report.json"
     print("\nwrote " + what + " to: " + ", ".join(str(w) for w in written))
+    lost = [t for run in args.ray_reports.values() for t, _ in run.failed]
+    if lost:
+        print(
+            f"evaluate.py: {len(lost)} episode(s) lost after their retries (not in the tables):",
+            file=sys.stderr,
+        )
+        for t in lost:
+            print(f"  {t.describe()}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -315,8 +315,19 @@ def final_evaluation(
     return {k: v for k, v in ep.metrics.items() if isinstance(v, float) and math.isfinite(v)}
 
 
-def train(args: argparse.Namespace, argv: list[str]) -> tuple[Any, dict[str, Any]]:
-    """Train, save and evaluate; returns the trained model and the record written to ``<algo>.json``."""
+def train(
+    args: argparse.Namespace,
+    argv: list[str],
+    *,
+    extra_callbacks: list | None = None,
+    resume: Path | None = None,
+) -> tuple[Any, dict[str, Any]]:
+    """Train, save and evaluate; returns the trained model and the record written to ``<algo>.json``.
+
+    ``extra_callbacks`` are SB3 callbacks run beside train.py's own (a Ray Tune trial adds its
+    checkpoint reporter, vehgym.tune_sweep); ``resume`` is a folder with ``<algo>.zip`` (and
+    ``<algo>_vecnormalize.pkl``) saved mid-run: training continues from it up to the same total
+    step count (an off-policy algorithm restarts with an empty replay buffer)."""
     import gymnasium as gym
     import numpy as np
     import stable_baselines3 as sb3
@@ -373,15 +384,28 @@ def train(args: argparse.Namespace, argv: list[str]) -> tuple[Any, dict[str, Any
         )
 
     cls = getattr(sb3, args.algo.upper())
-    model = cls(
-        settings.get("policy", "MlpPolicy"),
-        venv,
-        seed=args.seed,
-        device="cpu",
-        tensorboard_log=str(run_dir),
-        verbose=args.verbose,
-        **algo_kwargs,
-    )
+    if resume is not None:
+        saved_norm = Path(resume) / f"{args.algo}_vecnormalize.pkl"
+        if settings["normalize"] and saved_norm.exists():
+            venv = VecNormalize.load(str(saved_norm), venv.venv)
+        model = cls.load(
+            Path(resume) / f"{args.algo}.zip",
+            env=venv,
+            device="cpu",
+            tensorboard_log=str(run_dir),
+            verbose=args.verbose,
+        )
+        print(f"train.py: resuming from {resume} at {model.num_timesteps} steps")
+    else:
+        model = cls(
+            settings.get("policy", "MlpPolicy"),
+            venv,
+            seed=args.seed,
+            device="cpu",
+            tensorboard_log=str(run_dir),
+            verbose=args.verbose,
+            **algo_kwargs,
+        )
 
     callbacks = []
     if args.checkpoint_freq > 0:
@@ -407,13 +431,15 @@ def train(args: argparse.Namespace, argv: list[str]) -> tuple[Any, dict[str, Any
         )
     if not args.no_progress:
         callbacks.append(_tqdm_callback(timesteps))
+    callbacks.extend(extra_callbacks or [])
 
     t0 = time.perf_counter()
     model.learn(
-        total_timesteps=timesteps,
+        total_timesteps=max(timesteps - model.num_timesteps, 0) if resume else timesteps,
         callback=CallbackList(callbacks),
         tb_log_name="tb",
         progress_bar=False,
+        reset_num_timesteps=resume is None,
     )
     wall = time.perf_counter() - t0
 
@@ -698,6 +724,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (0, 1, 2)")
+    _add_sweep_arguments(p)
     args = p.parse_args(argv)
     for name in ("timesteps", "n_envs"):
         v = getattr(args, name)
@@ -710,13 +737,123 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
             p.error(f"--{name.replace('_', '-')} must be >= 0 (0: off)")
     if args.verbose not in (0, 1, 2):
         p.error(f"--verbose must be 0, 1 or 2, got {args.verbose}")
+    _check_sweep_arguments(p, args)
     _validate(p, args)
     return args
+
+
+# ----------------------------------------------------------------------------- Ray Tune sweeps
+_SWEEP_ONLY = ("seeds", "search", "num_samples", "address", "num_cpus", "resume")
+
+
+def _add_sweep_arguments(p: argparse.ArgumentParser) -> None:
+    """Issue 14: ``--backend ray`` runs :func:`train` as Ray Tune trials (vehgym.tune_sweep)."""
+    g = p.add_argument_group(
+        "sweeps (--backend ray; the ray extra)",
+        "One Tune trial per seed (and per sampled configuration with --search), each trained "
+        "by the same train() as a serial run, checkpointed, and scored on held-out seeds "
+        "(--heldout-seeds, never evaluate.py's 1000-1019); the winner has the lowest held-out "
+        "failure rate, then the highest mean return.  Results: <run-dir>/<EnvId>/"
+        "<algo>_sweep_<date>/ (sweep.json, sweep.csv, winner/); --ship or --out also write "
+        "the winner there, with the sweep table in <algo>.json.",
+    )
+    g.add_argument(
+        "--backend",
+        choices=("serial", "ray"),
+        default="serial",
+        help="serial (default): one run in this process; ray: a Ray Tune sweep",
+    )
+    g.add_argument(
+        "--seeds", default=None, help="training seeds, e.g. 0-4 or 0,3,7 (default: --seed)"
+    )
+    g.add_argument(
+        "--search",
+        type=Path,
+        default=None,
+        help="YAML search space, hyperparameter -> {loguniform|uniform: [lo, hi]} | "
+        "{int|logint: [lo, hi]} | {choice: [v, ...]}; sampled by Optuna (TPE) through Tune",
+    )
+    g.add_argument(
+        "--num-samples",
+        type=int,
+        default=None,
+        help="--search: trials to sample (default: one per seed); trial i trains seed i mod |seeds|",
+    )
+    g.add_argument("--search-seed", type=int, default=0, help="seed of the Optuna sampler")
+    g.add_argument(
+        "--heldout-seeds",
+        default="2000-2019",
+        help="randomized-scenario seeds that score each trial (default 2000-2019: disjoint from "
+        "evaluate.py's 1000-1019 and from the training env seeds)",
+    )
+    g.add_argument(
+        "--address", default=None, help="Ray cluster (auto or HOST:PORT; default: a local instance)"
+    )
+    g.add_argument(
+        "--num-cpus", type=int, default=None, help="CPUs of the local Ray instance (default: all)"
+    )
+    g.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        help="an earlier sweep folder: Tuner.restore it (finished trials are kept, unfinished "
+        "ones continue from their last checkpoint)",
+    )
+
+
+def _check_sweep_arguments(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Sweep options: one line each, exit code 2, before anything starts."""
+    if args.backend != "ray":
+        given = [f"--{k.replace('_', '-')}" for k in _SWEEP_ONLY if getattr(args, k) is not None]
+        if given:
+            p.error(f"{', '.join(given)} need --backend ray")
+        return
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is None:
+        p.error('--backend ray needs Ray Tune and Optuna: pip install -e ".[ray]"')
+    from vehgym.tune_sweep import SweepError, load_search_space, parse_seeds
+
+    try:
+        args.seed_list = parse_seeds(args.seeds if args.seeds is not None else str(args.seed))
+    except SweepError as e:
+        p.error(f"--seeds: {e}")
+    try:
+        args.heldout_list = parse_seeds(args.heldout_seeds)
+    except SweepError as e:
+        p.error(f"--heldout-seeds: {e}")
+    overlap = sorted(set(args.heldout_list) & set(range(1000, 1020)))
+    if overlap:
+        p.error(
+            f"--heldout-seeds: {overlap} are evaluate.py's reporting seeds (1000-1019); "
+            "choosing the winner on them would overstate the shipped agent"
+        )
+    if args.num_samples is not None:
+        if args.search is None:
+            p.error("--num-samples needs --search (without it, one trial per seed)")
+        if args.num_samples < 1:
+            p.error(f"--num-samples must be >= 1, got {args.num_samples}")
+    args.space = None
+    if args.search is not None:
+        try:
+            args.space = load_search_space(args.search, args.algo)
+        except SweepError as e:
+            p.error(f"--search {args.search}: {e}")
+    if args.num_cpus is not None and args.num_cpus < 1:
+        p.error(f"--num-cpus must be >= 1, got {args.num_cpus}")
+    if args.num_cpus is not None and args.address is not None:
+        p.error("--num-cpus sizes a local Ray instance; a cluster (--address) has its own CPUs")
+    if args.resume is not None and not (Path(args.resume) / "tune").is_dir():
+        p.error(f"--resume {args.resume}: not a sweep folder (no tune/ experiment in it)")
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parse_args(argv)
+    if args.backend == "ray":
+        from vehgym.tune_sweep import run_sweep
+
+        return run_sweep(args, argv)
     train(args, argv)
     return 0
 

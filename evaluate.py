@@ -12,6 +12,11 @@ Examples::
     python evaluate.py
     python evaluate.py --env TruckRollover-v0 --policies none,feedback --seeds 20 --out results
     python evaluate.py --env TruckRollover-v0 --param-randomization 0.2 --sensor-noise 1
+    python evaluate.py --backend ray --num-cpus 2     # one Ray task per episode, same results
+
+``--backend ray`` (the ray extra; README "Scale-out on Ray") sends every episode to Ray
+(vehgym.ray_backend) and writes the same tables and files, plus ``ray_report.json`` (episodes
+retried after a lost worker, episodes lost for good: those also make the exit code 1).
 """
 
 from __future__ import annotations

@@ -21,6 +21,11 @@ Examples::
     python train.py --env TruckRollover-v0 --algo ppo --ship     # replace agents/TruckRollover-v0/ppo*
     python train.py --env TruckRollover-v0 --algo sac --timesteps 100000 --seed 1 --out /tmp/agents
     python train.py --env TruckRollover-v0 --algo ppo --hyperparams n_steps=256 batch_size=64
+    python train.py --env WheelSlip-v0 --algo ppo --backend ray --seeds 0-4 --ship   # Tune sweep
+
+``--backend ray`` (the ray extra) runs one Ray Tune trial per seed (and per sampled
+configuration with ``--search``) through the same :func:`train`, scores each on held-out seeds
+and keeps the winner (vehgym/tune_sweep.py; README "Scale-out on Ray").
 
 Needs the ``rl`` extra (stable-baselines3, torch, tensorboard, pyyaml).
 """

@@ -196,20 +196,20 @@ def test_evaluate_cli_ray_writes_the_serial_tables(local_ray, tmp_path):
 def test_two_trial_tune_run_writes_checkpoints_table_and_ships_the_winner(local_ray, tmp_path):
     runs, out = tmp_path / "runs", tmp_path / "agents"
     argv = ["--env", ENV, "--algo", "ppo", "--backend", "ray", "--seeds", "0-1"]
-    argv += ["--timesteps", "1024", "--n-envs", "1", "--checkpoint-freq", "512"]
-    argv += ["--eval-freq", "0", "--heldout-seeds", "2000-2002", "--no-progress"]
+    argv += ["--timesteps", "512", "--n-envs", "1", "--checkpoint-freq", "256"]
+    argv += ["--eval-freq", "0", "--heldout-seeds", "2000-2001", "--no-progress"]
     argv += ["--run-dir", str(runs), "--out", str(out)]
-    argv += ["--hyperparams", "n_steps=256", "batch_size=64", "n_epochs=1"]
+    argv += ["--hyperparams", "n_steps=128", "batch_size=64", "n_epochs=1"]
     assert train_script.main(argv) == 0
     (sweep_dir,) = (runs / ENV).glob("ppo_sweep_*")
     table = json.loads((sweep_dir / "sweep.json").read_text())
     trials = table["trials"]
     assert sorted(t["seed"] for t in trials) == [0, 1]
     for t in trials:
-        assert t["stage"] == "final" and t["error"] is None and t["timesteps"] == 1024
+        assert t["stage"] == "final" and t["error"] is None and t["timesteps"] == 512
         assert 0.0 <= t["heldout_failure_rate"] <= 1.0
         assert t["heldout_return_worst"] <= t["heldout_return_mean"]
-        # checkpoints at 512 and 1024 steps while training, then the scored final one
+        # checkpoints at 256 and 512 steps while training, then the scored final one
         ckpts = sorted(Path(t["checkpoint"]).parent.glob("checkpoint_*"))
         assert len(ckpts) == 3
         assert (ckpts[0] / "ppo.zip").exists() and (ckpts[0] / "ppo_vecnormalize.pkl").exists()

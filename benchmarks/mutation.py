@@ -59,6 +59,8 @@ TARGETS = {
     "vehgym/envs/truck_step.py": ["_step_rows", "_describe"],
     "vehgym/envs/truck_rollover.py": ["TruckRolloverEnv.step"],
     "vehgym/envs/wheel_slip.py": ["WheelSlipEnv.step"],
+    # WheelSlip-v0's step (single and vector env): one compiled kernel
+    "vehgym/envs/wheel_slip_step.py": ["_segment", "_slips", "_observe", "_describe", "_step_rows"],
     "vehgym/evaluation.py": ["episode_metrics", "mean_ci", "cvar", "summarize"],
     "vehgym/baselines/truck_mpc.py": ["TruckMPC.brake_command"],
 }
@@ -79,6 +81,7 @@ TESTS_NEW = [
     "tests/test_evaluation_metrics.py",
     "tests/test_dbc.py::test_brake_command_gate_wheel_and_size",
     "tests/test_dbc.py::test_brake_gate_scales_with_speed_and_mu",
+    "tests/test_wheel_slip_step.py",
 ]
 
 _NJIT = re.compile(r"^\s*@numba\.njit\(.*\)\s*$")
@@ -128,6 +131,9 @@ def prepare(scratch: Path, tests: list[str]) -> None:
     text = (scratch / "pyproject.toml").read_text()
     sel = "pytest_add_cli_args_test_selection = " + json.dumps(tests)
     text = re.sub(r"^pytest_add_cli_args_test_selection = .*$", sel, text, flags=re.M)
+    # TARGETS is the one list of mutated files: pyproject's only_mutate is rewritten from it
+    only = "only_mutate = " + json.dumps(sorted(TARGETS))
+    text = re.sub(r"^only_mutate = \[[^\]]*\]", only, text, flags=re.M)
     (scratch / "pyproject.toml").write_text(text)
 
 

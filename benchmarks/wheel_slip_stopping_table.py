@@ -4,14 +4,20 @@
     python benchmarks/wheel_slip_stopping_table.py [--v0 20] [--actuator lagged|ideal]
                                                    [--model quarter-car|half-car] [--csv out.csv]
                                                    [--accel-noise 0.3] [--seeds 20]
-                                                   [--controllers pid,abs]
+                                                   [--controllers pid,abs] [--optimal]
 
 One deterministic episode per (controller, surface) on the ``emergency`` scenario (full braking
 authority from t = 0, slip target 0.1), plus the ``mu-jump``, ``snow-dry`` (snow, dry asphalt
 from 30 m) and ``paper`` scenarios, for every registered controller: the thesis laws and the
 surface-adaptive ``abs-*`` variants (:mod:`vehgym.baselines.wheel_slip_abs`).  ``oracle`` rows:
 exact cancellation with the *true* surface as its nominal road and the true peak as target (a
-known-surface reference, not a controller that could ship).  Then the randomized family
+known-surface reference, not a controller that could ship); ``lower bound`` rows (quarter car):
+the proved bound of :func:`vehgym.baselines.wheel_slip_bounds.stopping_distance_lower_bound`
+over every torque signal the actuator can produce; ``--optimal`` adds ``optimal`` rows, the
+direct optimal-control solve on the env's plant (:func:`~vehgym.baselines.wheel_slip_bounds.
+optimal_stop`, minutes per surface; snow is left out, its 11 s stop makes it too long).
+``--actuator lag-only``: the spec's optional actuator (spec §8.1: 20 ms lag, no rate limit).
+Then the randomized family
 (``--seeds`` held-out seeds from 1000): mean and max distance ratio, episodes longer than the
 open-loop (driver-demand) stop, failures (a locked wheel or no stop).  Columns:
 stopping distance to u_stop = 2 m/s (m), ratio to the ideal bound (v0² − u_stop²)/(2 μ_max g),
@@ -23,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import math
 import time
 
 import gymnasium as gym
@@ -30,7 +37,9 @@ import numpy as np
 
 import vehgym  # noqa: F401
 from vehgym import baselines
+from vehgym.baselines.wheel_slip_bounds import optimal_stop, stopping_distance_lower_bound
 from vehgym.envs.wheel_slip_scenarios import WheelSlipScenario, surface_params
+from vehgym.models import wheel_slip as wsm
 
 ENV_ID = "WheelSlip-v0"
 SURFACES = ("dry-asphalt", "wet-asphalt", "cobblestone", "snow")
@@ -74,6 +83,25 @@ def episode(controller: str, seed: int = 0, **kw) -> dict:
     }
 
 
+def bound_row(name: str, surface: str, b) -> dict:
+    """A table row for a distance bound (no episode: NaN where a column needs one)."""
+    nan = float("nan")
+    return {
+        "controller": name,
+        "case": surface,
+        "distance": b.distance,
+        "ideal": b.ideal,
+        "locked": nan,
+        "vs_ideal": b.ratio,
+        "vs_locked": nan,
+        "peak_slip": nan,
+        "slip_rmse": nan,
+        "locked_s": 0.0,
+        "ms_p50": nan,
+        "failed": 0.0,
+    }
+
+
 SNOW_DRY = WheelSlipScenario(
     name="snow-dry", surfaces=("snow", "dry-asphalt"), switch_distances=(30.0,)
 )
@@ -84,14 +112,18 @@ def main() -> None:
     ap.add_argument(
         "--v0", type=float, default=None, help="initial speed, m/s (default: scenario's)"
     )
-    ap.add_argument("--actuator", default="lagged", choices=["lagged", "ideal"])
+    ap.add_argument("--actuator", default="lagged", choices=["lagged", "ideal", "lag-only"])
     ap.add_argument("--model", default="quarter-car", choices=["quarter-car", "half-car"])
     ap.add_argument("--accel-noise", type=float, default=0.0, help="accelerometer noise, m/s^2")
     ap.add_argument("--seeds", type=int, default=20, help="randomized-family seeds (0: none)")
     ap.add_argument("--controllers", default=None, help="comma-separated (default: all)")
     ap.add_argument("--csv", default=None, help="also write the rows to this CSV file")
+    ap.add_argument("--optimal", action="store_true", help="add the optimal-control rows (slow)")
     args = ap.parse_args()
-    kw: dict = {"actuator": args.actuator, "model": args.model, "accel_noise": args.accel_noise}
+    act = (
+        wsm.BrakeActuatorParams(rate_max=math.inf) if args.actuator == "lag-only" else args.actuator
+    )
+    kw: dict = {"actuator": act, "model": args.model, "accel_noise": args.accel_noise}
     if args.v0 is not None:
         kw["v0"] = args.v0
     names = args.controllers.split(",") if args.controllers else baselines.available(ENV_ID)
@@ -104,6 +136,18 @@ def main() -> None:
     if not args.controllers:
         for s in SURFACES:
             rows.append(episode("oracle", scenario="emergency", surface=s, **kw))
+        if args.model == "quarter-car":
+            actp = act if isinstance(act, wsm.BrakeActuatorParams) else None
+            actp = actp or {"lagged": wsm.DEFAULT_ACTUATOR, "ideal": wsm.IDEAL_ACTUATOR}[act]
+            params = wsm.QuarterCarParams(actuator=actp)
+            v0 = args.v0 if args.v0 is not None else 20.0
+            for s in SURFACES:
+                sp = surface_params(s)
+                rows.append(
+                    bound_row("lower bound", s, stopping_distance_lower_bound(sp, v0, 2.0, params))
+                )
+                if args.optimal and s != "snow":
+                    rows.append(bound_row("optimal", s, optimal_stop(sp, v0, 2.0, params)))
     head = (
         f"{'controller':24s} {'case':12s} {'dist m':>8s} {'ideal m':>8s} {'locked m':>8s} {'/ideal':>7s} "
         f"{'/locked':>7s} {'peak λ':>7s} {'λ rmse':>7s} {'lock s':>6s} {'ms/step':>7s}"

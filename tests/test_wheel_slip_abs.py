@@ -22,6 +22,8 @@ from vehgym.baselines.friction_estimation import (
     mu_from_accel,
     mu_from_wheel_torque,
 )
+from vehgym.baselines.wheel_slip_abs import ABSConfig, ABSExactCancellationController
+from vehgym.baselines.wheel_slip_bounds import optimal_stop, stopping_distance_lower_bound
 from vehgym.envs.wheel_slip_scenarios import WheelSlipScenario, surface_params
 from vehgym.models import burckhardt as bk
 from vehgym.models import wheel_slip as wsm
@@ -37,19 +39,24 @@ SNOW_DRY = WheelSlipScenario(
 
 
 def run(controller: str, seed: int = 0, **kw):
-    """One deterministic episode; returns (final info, controller, per-step surface index)."""
+    """One deterministic episode; returns (final info, controller, per-step surface index).
+
+    The final info also carries ``terminated``, the ``scenario`` and the applied
+    ``commands`` (N m per period)."""
     env = gym.make(ENV_ID, **kw)
     ctrl = baselines.make(controller, env)
     obs, info = env.reset(seed=seed)
     ctrl.reset(env)
     seg = [0]
+    cmds = []
     done = False
     while not done:
         a, _ = ctrl.predict(obs)
         obs, _, te, tr, info = env.step(a)
         seg.append(int(info["surface_index"]))
+        cmds.append(info["brake_torque_cmd"])
         done = te or tr
-    info = dict(info, terminated=te, scenario=env.unwrapped.scenario)
+    info = dict(info, terminated=te, scenario=env.unwrapped.scenario, commands=cmds)
     env.close()
     return info, ctrl, np.array(seg[:-1])
 
@@ -140,34 +147,97 @@ def test_best_adaptive_within_10_percent_on_mu_jump(stops):
     assert stops["abs-exact-cancellation", "mu-jump"]["distance_ratio"] <= 1.10
 
 
-def _oracle_cobblestone(n_full: int | None) -> float:
-    """Known-surface bound: full torque for ``n_full`` periods (None: none), then exact
-    cancellation with the *true* surface and its true peak as target (the env's nominal
-    surface and target_slip kwargs; no controller here estimates anything)."""
-    s = "cobblestone"
-    env = gym.make(ENV_ID, surface=s, nominal_surface=s, target_slip=surface_params(s).lambda_star)
-    ctrl = baselines.make("exact-cancellation", env)
-    obs, _ = env.reset(seed=0)
-    ctrl.reset(env)
-    k, done = 0, False
+def _oracle(surface: str, v0: float = 20.0) -> dict:
+    """Exact cancellation told the *true* surface (nominal_surface) and its true peak as
+    target (target_slip): a known-surface reference, not a controller that could ship."""
+    lam_star = surface_params(surface).lambda_star
+    return run(
+        "exact-cancellation", surface=surface, v0=v0, nominal_surface=surface, target_slip=lam_star
+    )[0]
+
+
+@pytest.fixture(scope="module")
+def lower_bounds():
+    """Proved lower bounds on the stopping distance (any controller, default actuator)."""
+    return {s: stopping_distance_lower_bound(surface_params(s)) for s in SURFACES}
+
+
+@pytest.mark.parametrize("surface", SURFACES)
+def test_lower_bound_is_below_every_stop(stops, lower_bounds, surface):
+    """The bound holds for every controller on the env (and the known-surface reference),
+    and it is tight: the known-surface reference is within 0.15 % of it (measured 0.01-0.12 %)."""
+    lb = lower_bounds[surface]
+    assert lb.ideal == pytest.approx(
+        stops["abs-exact-cancellation", surface]["ideal_distance"], rel=1e-12
+    )
+    for c in ("open-loop", *THESIS, *ADAPTIVE):
+        assert stops[c, surface]["stopping_distance"] >= lb.distance, c
+    ref = _oracle(surface)["stopping_distance"]
+    assert lb.distance <= ref <= lb.distance * 1.0015
+
+
+def test_lower_bound_follows_the_actuator():
+    """Without lag or rate limit the bound is the ideal distance up to the slip build-up
+    (measured 0.6 %); a slower rate limit only raises it; lag alone (the spec's optional actuator,
+    spec §8.1) costs much less than the env's 15 kN m/s rate limit."""
+    cob = surface_params("cobblestone")
+
+    def bound(**act) -> float:
+        p = wsm.QuarterCarParams(actuator=wsm.BrakeActuatorParams(**act))
+        return stopping_distance_lower_bound(cob, params=p).ratio
+
+    ideal = bound(tau=0.0, rate_max=math.inf)
+    assert 1.0 < ideal < 1.01
+    lag_only = bound(rate_max=math.inf)
+    default = bound()
+    slower = bound(rate_max=7500.0)
+    assert ideal < lag_only < 1.03 < default < slower
+
+
+def test_cobblestone_five_percent_is_provably_out_of_reach(stops, lower_bounds):
+    """Issue 13 asks for 1.05 on cobblestone.  With the env's default actuator (20 ms lag and
+    the 15 kN m/s rate limit, a placeholder not in the thesis) no torque signal at all gets
+    below the proved bound, measured 1.0504; the best adaptive controller (abs-mpc, measured
+    1.0544) is within 0.5 % of it, and far from the thesis laws' 1.40-1.81."""
+    lb = lower_bounds["cobblestone"]
+    assert lb.ratio > 1.05
+    best = min(stops[c, "cobblestone"]["stopping_distance"] for c in ADAPTIVE)
+    assert best <= lb.distance * 1.005
+    assert stops["abs-exact-cancellation", "cobblestone"]["stopping_distance"] <= lb.distance * 1.01
+
+
+def test_optimal_stop_is_the_env_distance_between_the_bound_and_the_reference():
+    """Direct shooting on the env's plant (8 m/s on cobblestone, a short stop), started from
+    the known-surface reference's commands: the env replays the optimised commands to the
+    solver's distance, which lies between the proved bound and the reference."""
+    cob = surface_params("cobblestone")
+    ref = _oracle("cobblestone", v0=8.0)
+    opt = optimal_stop(cob, v0=8.0, initial=np.array(ref["commands"]), maxiter=25)
+    env = gym.make(ENV_ID, surface="cobblestone", v0=8.0)
+    env.reset(seed=0)
+    done, k = False, 0
     while not done:
-        a, _ = ctrl.predict(obs)
-        if n_full is not None and k < n_full:
-            a = np.ones(1, np.float32)
-        obs, _, te, tr, info = env.step(a)
+        c = opt.commands[k] if k < len(opt.commands) else 0.0
+        _, _, te, tr, info = env.step(env.unwrapped.torque_to_action(c))
         done, k = te or tr, k + 1
-    return info["distance_ratio"]
+    env.close()
+    assert te and info["stopping_distance"] == pytest.approx(
+        opt.distance, rel=1e-5
+    )  # float32 actions
+    lb = stopping_distance_lower_bound(cob, v0=8.0)
+    assert lb.distance < opt.distance <= ref["stopping_distance"] * (1.0 + 1e-9)
 
 
-def test_cobblestone_five_percent_is_out_of_reach_for_this_actuator(stops):
-    """On cobblestone even the known-surface law misses 1.05: slip must build up to 0.40
-    through a 15 kN m/s, 20 ms actuator (README).  The adaptive ABS is within 1 % of that
-    bound and far from the thesis laws' 1.40-1.81."""
-    bound = min(_oracle_cobblestone(n) for n in (None, 8, 9, 10, 11))
-    assert bound > 1.05
-    best = min(stops[c, "cobblestone"]["distance_ratio"] for c in ADAPTIVE)
-    assert best <= 1.06
-    assert best <= bound * 1.01
+@pytest.mark.parametrize("case", [*SURFACES, "mu-jump"])
+def test_within_5_percent_everywhere_with_the_spec_actuator(case):
+    """With the spec's own optional actuator (spec §8.1: 20 ms lag, 3000 N m, no rate limit)
+    the issue's targets hold on every surface, cobblestone included (measured: 1.019 / 1.010 /
+    1.033 / 1.007, μ-jump 1.041)."""
+    act = wsm.BrakeActuatorParams(rate_max=math.inf)
+    kw = {"surface": case} if case in SURFACES else {"scenario": case}
+    info = run(BEST, actuator=act, **kw)[0]
+    assert info["terminated"] and info["lock_time"] == 0.0
+    assert info["distance_ratio"] <= (1.05 if case in SURFACES else 1.10)
 
 
 @pytest.mark.parametrize("case", [*SURFACES, "mu-jump"])
@@ -229,19 +299,19 @@ def _convergence_times(info, ctrl, seg) -> list[float]:
 
 
 def test_estimate_converges_after_mu_jump():
-    """Measured 0.02 s (dry → wet) and 0.26 s (wet → snow); bound with 2x+ margin."""
+    """Measured 0.11 s (dry → wet) and 0.17 s (wet → snow); bound with 2x+ margin."""
     info, ctrl, seg = run(BEST, scenario="mu-jump")
     t_wet, t_snow = _convergence_times(info, ctrl, seg)
-    assert t_wet <= 0.1
-    assert t_snow <= 0.6
+    assert t_wet <= 0.25
+    assert t_snow <= 0.4
     assert ctrl.stats()["friction_resets"] >= 2
 
 
 def test_estimate_converges_after_snow_to_dry():
-    """Measured 0.17 s; bound 0.4 s."""
+    """Measured 0.08 s; bound 0.2 s."""
     info, ctrl, seg = run(BEST, scenario=SNOW_DRY)
     (t_dry,) = _convergence_times(info, ctrl, seg)
-    assert t_dry <= 0.4
+    assert t_dry <= 0.2
     assert info["stopping_distance"] < info["locked_distance"]
 
 
@@ -251,32 +321,72 @@ def test_estimate_converges_after_snow_to_dry():
 @pytest.mark.parametrize("case", [*SURFACES, "mu-jump"])
 def test_within_10_percent_with_accelerometer_noise(case):
     """0.3 m/s² white noise on the observed deceleration (env kwarg accel_noise, seeded),
-    seeds 0-4.  Every surface stays within 1.10 (measured worst 1.065, cobblestone); on mu-jump
-    the mean does (measured 1.085), the worst seed (3) reaches 1.107 (README)."""
+    seeds 0-4: every seed within 1.10 (measured worst 1.065, cobblestone; μ-jump 1.088)."""
     kw = {"surface": case} if case in SURFACES else {"scenario": case}
     r = np.array([run(BEST, seed=s, accel_noise=0.3, **kw)[0]["distance_ratio"] for s in range(5)])
-    if case in SURFACES:
-        assert r.max() <= 1.10
-    else:
-        assert r.mean() <= 1.10 and r.max() <= 1.11
+    assert r.max() <= 1.10
 
 
-def test_random_family_no_failures_and_better_than_thesis_laws():
-    """20 held-out seeds (1000-1019): no lock, every episode stops, mean ratio below each
-    thesis law's (measured: abs 1.14, thesis 1.19-1.30)."""
-    seeds = range(1000, 1020)
+FAMILY = range(1000, 1020)  # held-out seeds (training uses its own)
+FAMILY_ABS = ("abs-pid", "abs-adaptive", "abs-exact-cancellation")
 
-    def ratios(c):
-        out = []
-        for s in seeds:
-            info = run(c, seed=s, scenario="random")[0]
+
+@pytest.fixture(scope="module")
+def family():
+    """The randomized family: open loop, the thesis laws and the abs-* variants (abs-mpc, ten
+    times slower per step, is left to benchmarks/wheel_slip_stopping_table.py)."""
+    names = ("open-loop", "exact-cancellation", "adaptive", "pid", "onoff-abs", *FAMILY_ABS)
+    return {(c, s): run(c, seed=s, scenario="random")[0] for c in names for s in FAMILY}
+
+
+def test_random_family_no_failures_and_better_than_thesis_laws(family):
+    """20 held-out seeds: no lock, every episode stops, mean ratio below each thesis law's
+    (measured: abs 1.120, thesis 1.19-1.30)."""
+    for c in FAMILY_ABS:
+        for s in FAMILY:
+            info = family[c, s]
             assert info["terminated"] and info["lock_time"] == 0.0, (c, s)
-            out.append(info["distance_ratio"])
-        return np.mean(out)
 
-    mean_abs = ratios(BEST)
+    def mean(c):
+        return np.mean([family[c, s]["distance_ratio"] for s in FAMILY])
+
     for c in ("exact-cancellation", "adaptive", "pid", "onoff-abs"):
-        assert mean_abs < ratios(c), c
+        assert mean("abs-exact-cancellation") < mean(c), c
+
+
+def test_random_family_never_longer_than_the_open_loop_stop(family):
+    """Issue 13 safe fallback: no abs-* episode stops longer than the driver's open-loop
+    (locking) brake.  Seed 1005 (snow, cobblestone from 13.5 m, slow driver ramp) was the
+    exception before the dither + slope test (1.33x the open-loop stop)."""
+    for c in FAMILY_ABS:
+        for s in FAMILY:
+            d, ol = family[c, s]["stopping_distance"], family["open-loop", s]["stopping_distance"]
+            assert d < ol, (c, s, d / ol)
+
+
+def test_seed_1005_reidentifies_cobblestone_after_snow():
+    """At the snow peak slip (≈ 0.05) the change to cobblestone leaves the friction unchanged
+    and only the slip moves; the dither shows the rising slope, the slope test restarts the
+    estimator, and the ABS finds the flat top of the cobblestone curve (spec §2.3: peak 0.40).
+    Measured: 0.98x the open-loop stop, final estimate 0.32 (98.4 % of μ_max); the same seed
+    without the dither stops 1.33x the open-loop stop."""
+    info, ctrl, _ = run(BEST, seed=1005, scenario="random")
+    assert info["scenario"].surfaces == ("snow", "cobblestone")
+    ol = run("open-loop", seed=1005, scenario="random")[0]
+    assert info["stopping_distance"] < ol["stopping_distance"]
+    cob = surface_params("cobblestone")
+    assert float(bk.mu(ctrl.stats()["peak_slip_est"], cob)) >= 0.98 * cob.mu_max
+    assert ctrl.stats()["friction_resets"] >= 1
+    no_dither = ABSExactCancellationController(abs_config=ABSConfig(dither_abs=0.0))
+    env = gym.make(ENV_ID, scenario="random")
+    obs, _ = env.reset(seed=1005)
+    no_dither.reset(env)
+    done = False
+    while not done:
+        a, _ = no_dither.predict(obs)
+        obs, _, te, tr, ref = env.step(a)
+        done = te or tr
+    assert ref["stopping_distance"] > ol["stopping_distance"]  # the failure this fixes
 
 
 @pytest.mark.parametrize("surface", SURFACES)

@@ -161,6 +161,12 @@ class FrictionCurveEstimator:
         self.resets = 0
         self.n_samples = 0
 
+    def reidentify(self) -> None:
+        """Restart the identification (a change detected outside, e.g. by a slope test):
+        covariances back to p0, θ kept as the prior, confidence dropped; counted in resets."""
+        self._restart()
+        self.resets += 1
+
     def _restart(self) -> None:
         """Re-identification after a detected change: covariances back to p0, θ kept."""
         c = self.config

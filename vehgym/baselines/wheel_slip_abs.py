@@ -38,21 +38,34 @@ the estimated peak; [λ_lo, λ_hi]: the slip range of the estimator's recent sam
 * **not confident, rising branch seen**: the goal steps up from λ_d towards the estimate,
   ``min((1 + probe) λ̂*, max(λ_d, λ_hi (1 + explore_rel) + explore_abs))``: a trust region
   around the explored data, so the slip only goes where the rising branch has been seen to keep
-  rising, and a probe 20 % past the estimated peak so that the data can show it;
+  rising, and a probe 10 % past the estimated peak so that the data can show it;
 * **not confident, only the flat part beyond a peak seen** (after a change to a
   lower-friction road the slip jumps past the new peak): the goal steps *down*,
   ``λ_lo (1 − explore_down)``, until the rising branch appears (or the floor is reached);
 * the target follows the goal at most ``target_rate`` per second and stays in
-  [``lam_floor``, ``lam_ceiling``]; an optional square-wave ``dither`` (relative, default 0)
-  adds persistent excitation.
+  [``lam_floor``, ``lam_ceiling``].
+
+**Excitation and the slope test** (once confident).  A held slip carries no information about
+the shape of μ(λ): after a change to a road that gives the same friction at the held slip
+(snow → cobblestone at λ ≈ 0.03-0.05: the torque, hence μ, stays, only the slip moves), the
+a-priori error stays inside the noise, the CUSUM never fires and the RLS bends its curve until
+the held slip *is* its peak (random seed 1005: 1.33× the open-loop locked-wheel stop).  So a
+square wave of ``dither_abs`` = 0.01 absolute slip (half period ``dither_half_period`` = 6
+samples) rides on the target, and a model-free test reads the local slope of the last
+``slope_window`` = 24 (λ, μ) samples as an elasticity ``(dμ/dλ) λ̄/μ̄``: about 0 at a peak,
+about 1 on the near-linear start of a curve; above ``slope_elasticity`` = 0.5 the estimator
+re-identifies (:meth:`FrictionCurveEstimator.reidentify`) and the exploration above runs again.
+An absolute amplitude costs ½|μ''| A² at the peak, 0.05 % (dry) to 0.15 % (snow) of μ_max; a
+relative one (``dither``, default 0) is too small on snow to show the slope.  ``abs-adaptive``
+uses half the amplitude (its θ̂ adaptation follows the square wave and loses more on snow).
 
 So while not confident the target is never below the conservative law's λ_d where the data say
 the friction still rises beyond it, and never jumps to an extrapolated peak; end to end every
 ``abs-*`` variant stops no longer than the fixed-target law it wraps on the four surfaces
 (tests/test_wheel_slip_abs.py).
 
-After a detected surface change the estimator drops its confidence and the target restarts
-from λ_d (re-identification, see the estimator's change detection).
+After a detected surface change (CUSUM or slope test) the estimator drops its confidence and
+the target moves from where it is inside the trust region again (re-identification).
 
 Exposing the estimate
 ---------------------
@@ -100,15 +113,18 @@ class ABSConfig:
     """Target supervisor settings ([GUESS], tuned on the emergency stops)."""
 
     peak_fraction: float = 1.0  # target = fraction · estimated peak once confident
-    explore_rel: float = 0.5  # trust region while not confident: λ_hi (1 + rel) + abs
+    explore_rel: float = 1.0  # trust region while not confident: λ_hi (1 + rel) + abs
     explore_abs: float = 0.03
-    probe: float = 0.2  # while not confident, probe up to (1 + probe) λ̂* (data past the peak)
+    probe: float = 0.1  # while not confident, probe up to (1 + probe) λ̂* (data past the peak)
     explore_down: float = 0.3  # beyond-peak data only: step to λ_lo (1 − down)
     target_rate: float = 5.0  # 1/s, largest target slew
     lam_floor: float = 0.02  # target range
     lam_ceiling: float = 0.6
     dither: float = 0.0  # relative square-wave dither on the target (0: off; see docstring)
-    dither_half_period: int = 4  # samples per half period of the dither
+    dither_half_period: int = 6  # samples per half period of the dither
+    dither_abs: float = 0.01  # absolute square-wave dither on the slip target once confident
+    slope_window: int = 24  # samples (two dither periods) of the local slope test
+    slope_elasticity: float = 0.5  # (dμ/dλ) λ/μ above this while confident: not at a peak
     u_min: float = 3.0  # m/s: below this the estimator is frozen (slip is ill-conditioned)
     measurement: str = "auto"  # "accel", "wheel-torque" or "auto" (accel: quarter car)
     estimator: FrictionEstimatorConfig = field(default_factory=FrictionEstimatorConfig)
@@ -135,9 +151,12 @@ class PeakSeekingABSMixin(_SlipController):
 
     abs_config: ABSConfig
 
+    #: Per-law overrides of the ABSConfig defaults (tuned on the emergency stops, README).
+    abs_defaults: dict = {}
+
     def __init__(self, abs_config: ABSConfig | None = None, **kw) -> None:
         super().__init__(**kw)
-        self.abs_config = abs_config or ABSConfig()
+        self.abs_config = abs_config or ABSConfig(**self.abs_defaults)
 
     def reset(self, env) -> None:
         super().reset(env)
@@ -156,6 +175,7 @@ class PeakSeekingABSMixin(_SlipController):
         self._t = 0.0
         self._t_conf = np.full(self._nw, np.nan)
         self.trace: dict[str, list] = {"t": [], "peak_slip": [], "target": [], "confident": []}
+        self._local: list[list[tuple[float, float]]] = [[] for _ in range(self._nw)]
 
     # --------------------------------------------------------------- hooks of the slip laws
     def _slip_target(self, obs):
@@ -197,6 +217,7 @@ class PeakSeekingABSMixin(_SlipController):
             lam_mid = 0.5 * (lam + self._prev[0])
             for j, est in enumerate(self.estimators):
                 est.update(float(lam_mid[j]), float(mus[j]))
+                self._slope_test(j, float(lam_mid[j]), float(mus[j]))
         self._prev = (lam, T, w)
         ref = np.full(self._nw, lam_d) if self._lam_ref is None else self._ref_base
         new = np.empty(self._nw)
@@ -229,13 +250,42 @@ class PeakSeekingABSMixin(_SlipController):
         # current slip (e.g. snow -> cobblestone at λ ≈ 0.03) is still re-identified.
         k = int(round(self._t / self._dt))
         sq = 1.0 if (k // cfg.dither_half_period) % 2 == 0 else -1.0
-        self._lam_ref = new * (1.0 + cfg.dither * sq)
+        conf = np.array([est.confident for est in self.estimators])
+        self._lam_ref = new * (1.0 + cfg.dither * sq) + np.where(conf, cfg.dither_abs * sq, 0.0)
         tr = self.trace
         tr["t"].append(self._t)
         tr["peak_slip"].append([est.peak_slip for est in self.estimators])
         tr["target"].append(new.tolist())
         tr["confident"].append([est.confident for est in self.estimators])
         self._t += self._dt
+
+    def _slope_test(self, j: int, lam: float, mu: float) -> None:
+        """Model-free check of a confident estimate: the local slope of the recent (λ, μ)
+        samples (the dither spreads them), as an elasticity (dμ/dλ) λ̄/μ̄.  At a peak it is
+        about 0; well below a peak, on the near-linear start of a curve, about 1.  Above
+        ``slope_elasticity`` the wheel is held on a rising branch the estimate took for a peak
+        (after a change to a road that gives the same friction at the held slip, e.g.
+        snow -> cobblestone at λ ≈ 0.03), so the estimator re-identifies."""
+        cfg = self.abs_config
+        buf = self._local[j]
+        est = self.estimators[j]
+        if not est.confident or cfg.dither_abs <= 0.0:
+            buf.clear()
+            return
+        buf.append((lam, mu))
+        if len(buf) < cfg.slope_window:
+            return
+        if len(buf) > cfg.slope_window:
+            del buf[0]
+        a = np.asarray(buf)
+        lam_m, mu_m = a.mean(axis=0)
+        var = float(np.var(a[:, 0]))
+        if var < (0.25 * cfg.dither_abs) ** 2 or mu_m <= 0.0:
+            return  # the slip did not move enough to read a slope
+        slope = float(np.mean((a[:, 0] - lam_m) * (a[:, 1] - mu_m))) / var
+        if slope * lam_m / mu_m > cfg.slope_elasticity:
+            est.reidentify()
+            buf.clear()
 
     def act(self, obs):
         self._update(obs)
@@ -262,12 +312,17 @@ class ABSPIDController(PeakSeekingABSMixin, SlipPIDController):
     """``pid`` (speed-scheduled PI) tracking the estimated peak slip."""
 
     name = "abs-pid"
+    # The PI law overshoots a fast-moving target (locks briefly on cobblestone with the
+    # wider trust region): the narrower one and the larger probe.
+    abs_defaults = {"explore_rel": 0.5, "probe": 0.2}
 
 
 class ABSAdaptiveController(PeakSeekingABSMixin, AdaptiveSlipController):
     """``adaptive`` (spec Eqs. 3.3.1/3.3.5) tracking the estimated peak slip."""
 
     name = "abs-adaptive"
+    # The adaptive law follows the dither through θ̂ and loses more on snow: half the dither.
+    abs_defaults = {"dither_abs": 0.005}
 
 
 class ABSExactCancellationController(PeakSeekingABSMixin, ExactCancellationController):

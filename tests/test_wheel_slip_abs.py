@@ -165,7 +165,7 @@ def lower_bounds():
 @pytest.mark.parametrize("surface", SURFACES)
 def test_lower_bound_is_below_every_stop(stops, lower_bounds, surface):
     """The bound holds for every controller on the env (and the known-surface reference),
-    and it is tight: the known-surface reference is within 0.15 % of it (measured 0.01-0.12 %)."""
+    and it is tight: the known-surface reference is within 0.15 % of it (measured 0.001-0.13 %)."""
     lb = lower_bounds[surface]
     assert lb.ideal == pytest.approx(
         stops["abs-exact-cancellation", surface]["ideal_distance"], rel=1e-12

@@ -25,7 +25,7 @@ controller can do:
 
   The bound is integrated by ``scipy.integrate.solve_ivp`` (RK45, rtol 1e-10), independent of
   the env's compiled RK4 kernel.  It is tight: the known-surface reference (exact cancellation
-  told the road and its peak) stops within 0.01-0.12 % of it on the four surfaces from 20 m/s
+  told the road and its peak) stops within 0.001-0.13 % of it on the four surfaces from 20 m/s
   (``tests/test_wheel_slip_abs.py``).
 
 * :func:`optimal_stop` — a **direct optimal-control solve** on the env's own plant (the compiled

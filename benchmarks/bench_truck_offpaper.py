@@ -4,7 +4,8 @@
     python benchmarks/bench_truck_offpaper.py [--seeds 50] [--first 200]
 
 Rows: every policy on ``--seeds`` randomized scenarios (seeds ``--first`` .. ; held out from the
-evaluation seeds 1000-1019 and from the explicit-law build seeds 0-40) with the env's
+evaluation seeds 1000-1019; the explicit-law build draws its scenarios from its own generator)
+with the env's
 ``param_randomization=0.2`` (true m_s, h, I_xx, k_phi, C_f, C_r within ±20 % of nominal; the
 scenarios' mu in [0.8, 1] is below the controllers' nominal 1), then ``mpc`` with the documented
 sensor noise (``sensor_noise=1``) on 20 seeds, and the paper scenario's final offset

@@ -4,6 +4,12 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# the explicit laws' on-disk region cache (vehgym/baselines/_law_cache.py): a private temporary
+# dir per test process, never the user's ~/.cache
+if "VEHGYM_CACHE_DIR" not in os.environ:
+    import tempfile
+
+    os.environ["VEHGYM_CACHE_DIR"] = tempfile.mkdtemp(prefix="vehgym-test-cache-")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

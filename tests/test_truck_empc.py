@@ -40,10 +40,10 @@ def paper():
 def test_paper_scenario_explicit_equals_implicit_and_is_safe(paper):
     empc, ep_e, ep_i = paper
     m, tr = ep_e.metrics, ep_e.trajectory
-    # every paper parameter lies in a stored region; the implicit QP only answered where the
-    # region walk missed (a crossing that changes 3+ constraints at once)
+    # every paper parameter lies in a stored region (the scan finds all, below); the bounded
+    # point location finds them too, bar at most one step
     st = empc.stats()
-    assert st["fallbacks"] == st["walk_misses"] <= 5
+    assert st["fallbacks"] <= 1 and st["walk_misses"] <= 10
     assert m["failure"] == 0 and np.all(tr["side_lifted"] == 0) and m["ltr_peak"] < 0.8
     assert np.max(np.abs(tr["y"][tr["t"] >= 12.0] - 10.0)) < 0.5
     assert np.all(np.abs(tr["yaw_rate"]) <= tr["yaw_rate_limit"])
@@ -144,24 +144,86 @@ def test_speed_scheduled_law_follows_the_scenario_speed():
     assert paper_law.design.v_design == 16.5 and ep.metrics["failure"] == 0
 
 
-def test_walk_point_location_agrees_with_the_scan_and_is_bounded(paper):
-    """The region-graph walk (bounded: at most max_walk facets) returns the same input as the
-    exhaustive scan wherever both answer, on the paper closed loop in order."""
+def test_bounded_point_location_agrees_with_the_scan_and_is_bounded(paper):
+    """The bounded point location (walk, candidate lists, top list) returns the same input as
+    the exhaustive scan wherever both answer, on the paper closed loop in order, and never
+    tests more regions than its bound."""
     empc, _, _ = paper
-    walk, scan = empc.law.fresh(), empc.law.fresh()
+    law, scan = empc.law.fresh(), empc.law.fresh()
     scan.method = "scan"
     both = 0
     for th in empc.thetas:
-        dw, jw = walk.evaluate(th)
+        dw, jw = law.evaluate(th)
         ds, js = scan.evaluate(th)
-        if jw < 0 and js >= 0:  # a walk miss: the controller anchors on the QP's active set
-            z, flag = solve_exact(walk.qp, th)
-            walk.anchor(th, active_set_of(walk.qp, th, z))
+        if jw < 0 and js >= 0:  # not found: the controller anchors on the QP's active set
+            z, flag = solve_exact(law.qp, th)
+            law.anchor(th, active_set_of(law.qp, th, z))
         if jw >= 0 and js >= 0:
             both += 1
             assert np.max(np.abs(dw - ds)) <= 1e-9
-    assert both >= 0.95 * len(empc.thetas)
-    assert max(walk.walk_steps) <= walk.max_walk
+    assert both >= 0.99 * len(empc.thetas)
+    assert max(law.walk_steps) <= law.max_walk
+    a = law.arrays
+    assert np.diff(a["cand_start"]).max() <= law.K_CANDIDATES and a["top"].size <= law.K_TOP
+    # the stages: nearly every answer is the walk's
+    walk, cand, top, miss = law.stage_counts
+    assert walk >= 0.95 * len(empc.thetas) and miss <= 1
+
+
+def test_factored_regions_equal_the_textbook_inequalities(paper):
+    """Membership by the factored form (z(θ), λ(θ) per region and the shared G, W) equals the
+    critical region written out as H θ <= k from the KKT conditions (Bemporad et al. 2002,
+    computed here independently) on closed-loop points and their perturbations."""
+    empc, _, _ = paper
+    law = empc.law.fresh()
+    qp = law.qp
+    Hinv = np.linalg.inv(qp.H)
+    rng = np.random.default_rng(3)
+    thetas = np.array(empc.thetas)
+    pts = np.vstack([thetas, thetas + rng.normal(size=thetas.shape) * 0.01 * thetas.std(axis=0)])
+    checked = agree_in = 0
+    for j in sorted({law.index[law.active_sets[r]] for r in range(0, law.n_regions, 97)} | {0}):
+        A = np.asarray(law.active_sets[j])
+        I = np.setdiff1d(np.arange(qp.G.shape[0]), A)
+        GA = qp.G[A]
+        S = GA @ Hinv @ GA.T
+        Lam = -np.linalg.solve(S, qp.W[A] + GA @ Hinv @ qp.F)
+        lam0 = -np.linalg.solve(S, qp.w0[A] + GA @ Hinv @ qp.f0)
+        Z = -Hinv @ (qp.F + GA.T @ Lam)
+        z0 = -Hinv @ (qp.f0 + GA.T @ lam0)
+        H = np.vstack([qp.G[I] @ Z - qp.W[I], -Lam])
+        k = np.concatenate([qp.w0[I] - qp.G[I] @ z0, lam0])
+        scale = np.maximum(np.abs(H).max(axis=1), 1e-12)
+        for th in pts:
+            viol = (H @ th - k) / scale
+            textbook = bool(np.all(viol <= law.tol))
+            if np.min(np.abs(viol - law.tol)) < 1e-6:
+                continue  # on a facet to rounding: either answer is right
+            _, b = qp.at(th)
+            from vehgym.baselines._point_location import _inside
+
+            a = law.arrays
+            factored = _inside(
+                th,
+                b,
+                j,
+                law._G,
+                a["Z"],
+                a["z0"],
+                a["act_ptr"],
+                a["Lam"],
+                a["lam0"],
+                a["dsc"],
+                a["psc"],
+                law.tol,
+                np.empty(qp.H.shape[0]),
+            )
+            assert factored == textbook, (j, viol.max())
+            checked += 1
+            agree_in += textbook
+        # and the affine law is the KKT one
+        assert np.allclose(law.arrays["Z"][j], Z, atol=1e-9 * np.abs(Z).max())
+    assert checked > 1000 and agree_in > 50  # both sides of the regions were exercised
 
 
 def test_laws_are_built_once_per_process():
@@ -171,4 +233,4 @@ def test_laws_are_built_once_per_process():
     a.reset(env)
     b.reset(env)
     assert a.law is not b.law  # own point-location state ...
-    assert a.law.H_all is b.law.H_all  # ... over the same regions
+    assert a.law.arrays["Z"] is b.law.arrays["Z"]  # ... over the same regions

@@ -15,12 +15,15 @@ Enumerating every region of the full design (H_p = 38 with LTR and yaw-rate rows
 an 85-dimensional θ) is hopeless (ppopt timed out past 30 constraints, SURVEY §2), so the law
 is built by *partial enumeration*: the active sets met when solving the QP exactly on sampled
 parameters (closed loop on the paper and randomized scenarios, plus perturbed copies) each give
-one region, computed exactly.  Online, point location runs a compiled early-exit scan over the
-regions in order of how often they were met, then one affine map; outside every stored region
-the caller falls back to the implicit QP (counted).
+one region, computed exactly.  Online, a compiled point location with a bounded worst case
+(:mod:`vehgym.baselines._point_location`: a walk through the region graph from the last
+located parameter, then bounded candidate lists, then the most visited regions) finds the
+region, then one affine map; where it finds none the caller falls back to the implicit QP
+(counted).
 
-The stored artefact is just the list of active sets (small, deterministic to rebuild the
-regions from), keyed to a hash of everything the QP depends on.
+The stored artefact is the list of active sets and the region-to-region transitions met in the
+training closed loops (small, deterministic to rebuild the regions from), keyed to a hash of
+everything the QP depends on.
 """
 
 from __future__ import annotations
@@ -32,9 +35,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import numba
 import numpy as np
 
+from ._point_location import locate_bounded, locate_scan
 from .linear_mpc import BIG_BOUND
 
 __all__ = ["AffineQP", "ExplicitLaw", "affine_qp", "active_set_of"]
@@ -125,111 +128,6 @@ def active_set_of(
     return tuple(np.flatnonzero(r >= -tol * scale).tolist())
 
 
-@numba.njit(cache=True)
-def _inside(theta, Hs, ks, start, stop, tol):
-    dim = theta.shape[0]
-    for r in range(start, stop):
-        acc = 0.0
-        for c in range(dim):
-            acc += Hs[r, c] * theta[c]
-        if acc - ks[r] > tol:
-            return False
-    return True
-
-
-@numba.njit(cache=True)
-def _locate(theta, Hs, ks, starts, tol, first, nb_start, nb_idx):
-    """Index of a region whose inequalities θ satisfies, or -1.
-
-    Tries ``first`` (the previous step's region: consecutive parameters are close), then its
-    neighbours (active sets one constraint away: where a trajectory leaving a region usually
-    goes next), then scans all regions in order (most visited first), leaving each at its first
-    violated row.  Every region is exact, so the order only changes the time, not the answer.
-    """
-    nreg = starts.shape[0] - 1
-    if 0 <= first < nreg:
-        if _inside(theta, Hs, ks, starts[first], starts[first + 1], tol):
-            return first
-        for t in range(nb_start[first], nb_start[first + 1]):
-            j = nb_idx[t]
-            if _inside(theta, Hs, ks, starts[j], starts[j + 1], tol):
-                return j
-    for j in range(nreg):
-        if j != first and _inside(theta, Hs, ks, starts[j], starts[j + 1], tol):
-            return j
-    return -1
-
-
-@numba.njit(cache=True)
-def _walk(
-    theta0,
-    theta1,
-    Hs,
-    ks,
-    starts,
-    row_nb,
-    row_label,
-    sw_start,
-    sw_idx,
-    sw_add,
-    sw_rem,
-    tol,
-    j,
-    max_steps,
-):
-    """Follow θ(t) = θ0 + t (θ1 − θ0), t ∈ [0, 1], from region j (which holds θ0) through the
-    stored facet neighbours; returns (region holding θ1 or -1, region reached, facets crossed).
-
-    Where the region across a facet is not the one-constraint neighbour (degenerate crossings:
-    constraint c enters while another leaves, e.g. a rate bound handing over to an amplitude
-    bound), the stored "swap" neighbours (c in, one out; or c out, one in) that hold the point
-    just past the crossing are tried."""
-    dim = theta0.shape[0]
-    probe = np.empty(dim)
-    t_cur = 0.0
-    for step in range(max_steps + 1):
-        t_min = 2.0
-        r_min = -1
-        for r in range(starts[j], starts[j + 1]):
-            a0 = 0.0
-            a1 = 0.0
-            for c in range(dim):
-                a0 += Hs[r, c] * theta0[c]
-                a1 += Hs[r, c] * theta1[c]
-            s1 = a1 - ks[r]
-            if s1 > tol:
-                s0 = a0 - ks[r]
-                # crossing where s(t) = 0 along the segment; at or before the current t: now
-                t = -s0 / (s1 - s0) if s1 - s0 > 0.0 else 0.0
-                if t < t_cur:
-                    t = t_cur
-                if t < t_min:
-                    t_min = t
-                    r_min = r
-        if r_min < 0:
-            return j, j, step
-        if step == max_steps:
-            return -1, j, step
-        nb = row_nb[r_min]
-        if nb < 0:
-            lab = row_label[r_min]
-            c = abs(lab) - 1
-            tp = min(t_min + 1e-6, 1.0)
-            for q in range(dim):
-                probe[q] = theta0[q] + tp * (theta1[q] - theta0[q])
-            for t in range(sw_start[j], sw_start[j + 1]):
-                if (lab > 0 and sw_add[t] == c) or (lab < 0 and sw_rem[t] == c):
-                    cand = sw_idx[t]
-                    if _inside(probe, Hs, ks, starts[cand], starts[cand + 1], 1e3 * tol):
-                        nb = cand
-                        break
-            if nb < 0:
-                return -1, j, step
-        j = nb
-        t_cur = t_min
-    return -1, j, max_steps
-
-
 def _swaps(active_sets: list[tuple[int, ...]]):
     """CSR lists of the regions whose active set has one constraint swapped (same size, one in,
     one out), with the constraint added and removed going from the row's region to it."""
@@ -252,8 +150,8 @@ def _swaps(active_sets: list[tuple[int, ...]]):
     return start, idx, add, rem
 
 
-def _neighbours(active_sets: list[tuple[int, ...]]) -> tuple[np.ndarray, np.ndarray]:
-    """CSR lists of the regions whose active set differs by exactly one constraint."""
+def _neighbours(active_sets: list[tuple[int, ...]]) -> list[list[int]]:
+    """Per region, the regions whose active set differs by exactly one constraint."""
     index = {a: i for i, a in enumerate(active_sets)}
     minus_one: dict[tuple[int, ...], list[int]] = {}
     for i, a in enumerate(active_sets):
@@ -266,14 +164,47 @@ def _neighbours(active_sets: list[tuple[int, ...]]) -> tuple[np.ndarray, np.ndar
             index[a[:k] + a[k + 1 :]] for k in range(len(a)) if a[:k] + a[k + 1 :] in index
         ]  # one dropped
         rows.append(nb)
+    return rows
+
+
+def _csr(rows: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
     start = np.zeros(len(rows) + 1, dtype=np.int64)
     start[1:] = np.cumsum([len(r) for r in rows])
     idx = np.array([j for r in rows for j in r], dtype=np.int64)
     return start, idx
 
 
+#: The per-region arrays (what the on-disk cache of a law holds), see _point_location: the
+#: factored regions (linear algebra), then the region graph and candidate lists (set operations).
+REGION_ARRAYS = ("Z", "z0", "act_ptr", "act_idx", "Lam", "lam0", "dsc", "psc", "kept")
+GRAPH_ARRAYS = (
+    "pnb",
+    "dnb",
+    "sw_start",
+    "sw_idx",
+    "sw_add",
+    "sw_rem",
+    "cand_start",
+    "cand_idx",
+    "top",
+)
+
+
 class ExplicitLaw:
-    """Critical regions of a parametric QP for a list of active sets; evaluates the PWA law."""
+    """Critical regions of a parametric QP for a list of active sets; evaluates the PWA law.
+
+    The regions are held in factored form (z(θ), λ(θ) affine per region, the shared G, W, w0;
+    :mod:`vehgym.baselines._point_location`), in order of how often they were met.
+    ``transitions`` ((i, j, count): region of active set j met right after i in a training
+    closed loop, indices into ``active_sets``) order each region's candidate list for the
+    bounded point location; without them the candidates are the region-graph neighbours.
+    ``arrays`` (the :data:`REGION_ARRAYS` of a law built before with the same QP and sets, e.g.
+    from a disk cache) skips the linear algebra.
+    """
+
+    #: candidate-list length per region, and the length of the most-visited ("top") list
+    K_CANDIDATES = 24
+    K_TOP = 32
 
     def __init__(
         self,
@@ -282,100 +213,206 @@ class ExplicitLaw:
         counts: list[int] | None = None,
         n_out: int | None = None,
         tol: float = 1e-8,
+        transitions: list[tuple[int, int, int]] | None = None,
+        arrays: dict[str, np.ndarray] | None = None,
     ) -> None:
         self.qp = qp
         self.tol = tol
-        counts = counts or [1] * len(active_sets)
-        order = np.argsort(-np.asarray(counts), kind="stable")
+        counts = list(counts) if counts is not None else [1] * len(active_sets)
         n = qp.H.shape[0]
-        n_out = n if n_out is None else n_out
-        self.n_out = n_out
-        Hs, ks, starts, gains, offsets, kept, kept_counts = [], [], [0], [], [], [], []
-        labels: list[np.ndarray] = []
-        self.n_degenerate = 0
-        Hinv = np.linalg.inv(qp.H)
-        for idx in order:
-            act = np.asarray(active_sets[idx], dtype=int)
-            region = self._region(act, Hinv)
-            if region is None:
-                self.n_degenerate += 1
-                continue
-            Hr, kr, Z, z0, label = region
-            labels.append(label)
-            Hs.append(Hr)
-            ks.append(kr)
-            starts.append(starts[-1] + Hr.shape[0])
-            gains.append(Z[:n_out])
-            offsets.append(z0[:n_out])
-            kept.append(tuple(act.tolist()))
-            kept_counts.append(int(counts[idx]))
-        dim = qp.F.shape[1]
-        self.H_all = np.ascontiguousarray(np.vstack(Hs) if Hs else np.zeros((0, dim)))
-        self.k_all = np.ascontiguousarray(np.concatenate(ks) if ks else np.zeros(0))
-        self.starts = np.asarray(starts, dtype=np.int64)
-        self.gains = np.asarray(gains) if gains else np.zeros((0, n_out, dim))
-        self.offsets = np.asarray(offsets) if offsets else np.zeros((0, n_out))
-        self.active_sets = kept
-        self.counts = kept_counts
-        self._last = -1
-        self._theta_last: np.ndarray | None = None
-        self._nb_start, self._nb_idx = _neighbours(self.active_sets)
+        self.n_out = n if n_out is None else n_out
+        order = np.argsort(-np.asarray(counts), kind="stable")
+        self.arrays = arrays if arrays is not None else self._regions(active_sets, order)
+        kept = self.arrays["kept"]  # indices into active_sets, in stored (count) order
+        self.n_degenerate = len(active_sets) - kept.size
+        self.active_sets = [tuple(active_sets[i]) for i in kept.tolist()]
+        self.counts = [int(counts[i]) for i in kept.tolist()]
         self.index = {a: i for i, a in enumerate(self.active_sets)}
-        self.row_neighbour = self._facet_neighbours(labels)
-        self.row_label = np.ascontiguousarray(
-            np.concatenate(labels) if labels else np.zeros(0, np.int64)
-        )
-        self._sw_start, self._sw_idx, self._sw_add, self._sw_rem = _swaps(self.active_sets)
-        # the scan's first candidates: one-constraint neighbours, then swap neighbours
-        rows = [
-            list(self._nb_idx[self._nb_start[j] : self._nb_start[j + 1]])
-            + list(self._sw_idx[self._sw_start[j] : self._sw_start[j + 1]])
-            for j in range(self.n_regions)
+        # W in CSR form (b(θ) = W θ + w0 once per call)
+        W = qp.W
+        nz = W != 0
+        self._Wp = np.zeros(W.shape[0] + 1, dtype=np.int64)
+        self._Wp[1:] = np.cumsum(nz.sum(axis=1))
+        self._Wi = np.ascontiguousarray(np.nonzero(nz)[1].astype(np.int64))
+        self._Wv = np.ascontiguousarray(W[nz])
+        self._w0 = np.ascontiguousarray(qp.w0, dtype=np.float64)
+        self._G = np.ascontiguousarray(qp.G, dtype=np.float64)
+        # transitions between stored regions (indices in stored order), as saved
+        pos = {int(old): new for new, old in enumerate(kept.tolist())}
+        self.transitions = [
+            (pos[int(i)], pos[int(j)], int(c))
+            for i, j, c in transitions or []
+            if int(i) in pos and int(j) in pos
         ]
-        self._nb_start = np.zeros(len(rows) + 1, dtype=np.int64)
-        self._nb_start[1:] = np.cumsum([len(r) for r in rows])
-        self._nb_idx = np.array([j for r in rows for j in r], dtype=np.int64)
-        self.method = "walk"
-        self.on_miss = "qp"
+        # drop-one subsets of the stored sets -> the stored sets above them (anchor's extras)
+        self._supersets: dict[tuple[int, ...], list[int]] = {}
+        for k, act in enumerate(self.active_sets):
+            for t in range(len(act)):
+                self._supersets.setdefault(act[:t] + act[t + 1 :], []).append(k)
+        if not all(k in self.arrays for k in GRAPH_ARRAYS):
+            self.arrays = {**self.arrays, **self._graph(kept, self.transitions)}
+        self.method = "bounded"
         self.max_walk = 16
+        dim, m = qp.F.shape[1], qp.G.shape[0]
+        self._b = np.empty(m)
+        self._b_last = np.empty(m)
+        self._za, self._zb = np.empty(n), np.empty(n)
+        self._probe, self._bprobe = np.empty(dim), np.empty(m)
+        self._reset_state()
+        if self.n_regions:  # compile (or load the compiled cache) now, not at the first solve
+            self.fresh().locate(np.zeros(dim))
+            self.fresh().locate_scan(np.zeros(dim))
+
+    @classmethod
+    def cached(
+        cls,
+        name: str,
+        law_key: str,
+        qp: AffineQP,
+        active_sets: list[tuple[int, ...]],
+        counts: list[int],
+        n_out: int | None = None,
+        tol: float = 1e-8,
+        transitions: list[tuple[int, int, int]] | None = None,
+    ) -> tuple[ExplicitLaw, str]:
+        """The law, its regions read from the on-disk cache (:mod:`._law_cache`) when a valid
+        entry for exactly this QP, these sets and this code exists, else computed and stored;
+        returns (law, "disk" | "built" | "built (not stored)")."""
+        from ._law_cache import law_cache_key, load_or_build
+
+        payload = {
+            "sets": [list(map(int, a)) for a in active_sets],
+            "counts": [int(c) for c in counts],
+            "transitions": [list(map(int, t)) for t in transitions or []],
+            "tol": tol,
+            "k": [cls.K_CANDIDATES, cls.K_TOP],
+        }
+        built: list[ExplicitLaw] = []
+
+        def build() -> dict[str, np.ndarray]:
+            built.append(cls(qp, active_sets, counts, n_out, tol, transitions))
+            return built[0].arrays
+
+        def check(arrays: dict[str, np.ndarray]) -> bool:
+            return cls._valid_arrays(qp, active_sets, arrays)
+
+        key = law_cache_key(law_key, payload)
+        arrays, source = load_or_build(name, key, build, check)
+        if built:
+            return built[0], source
+        return cls(qp, active_sets, counts, n_out, tol, transitions, arrays=arrays), source
+
+    @classmethod
+    def _valid_arrays(
+        cls, qp: AffineQP, active_sets: list[tuple[int, ...]], a: dict[str, np.ndarray]
+    ) -> bool:
+        """Shapes and indices consistent with ``qp`` and ``active_sets``, and three regions
+        recomputed equal to the stored ones (a stale or damaged cache entry fails)."""
+        if not all(k in a for k in REGION_ARRAYS + GRAPH_ARRAYS):
+            return False
+        n, dim = qp.F.shape
+        m = qp.G.shape[0]
+        Z, ptr, kept = a["Z"], a["act_ptr"], a["kept"]
+        R = Z.shape[0]
+        ok = (
+            Z.shape == (R, n, dim)
+            and a["z0"].shape == (R, n)
+            and a["psc"].shape == (R, m)
+            and a["pnb"].shape == (R, m)
+            and ptr.shape == (R + 1,)
+            and kept.shape == (R,)
+            and int(ptr[0]) == 0
+            and bool(np.all(np.diff(ptr) >= 0))
+            and a["act_idx"].size == int(ptr[-1]) == a["Lam"].shape[0] == a["lam0"].size
+            and a["dsc"].size == int(ptr[-1]) == a["dnb"].size
+            and a["Lam"].shape[1:] == (dim,)
+            and bool(np.all((kept >= 0) & (kept < len(active_sets))))
+            and np.unique(kept).size == R
+        )
+        if not ok:
+            return False
+        for r in range(R):
+            if tuple(a["act_idx"][ptr[r] : ptr[r + 1]].tolist()) != tuple(
+                active_sets[int(kept[r])]
+            ):
+                return False
+        for arr in ("pnb", "dnb", "sw_idx", "cand_idx", "top"):
+            if a[arr].size and (a[arr].min() < -1 or a[arr].max() >= R):
+                return False
+        probe = cls.__new__(cls)
+        probe.qp = qp
+        Hinv = np.linalg.inv(qp.H)
+        for r in sorted({0, R // 2, R - 1}) if R else []:
+            region = probe._region(np.asarray(active_sets[int(kept[r])], dtype=np.int64), Hinv)
+            if region is None:
+                return False
+            sl = slice(int(ptr[r]), int(ptr[r + 1]))
+            stored = (Z[r], a["z0"][r], a["Lam"][sl], a["lam0"][sl], a["dsc"][sl], a["psc"][r])
+            for x, y in zip(region, stored, strict=True):
+                if x.shape != y.shape or not np.allclose(x, y, rtol=1e-9, atol=1e-12):
+                    return False
+        return True
+
+    def _reset_state(self) -> None:
+        self._last = -1
+        self._hint = -1
+        self._extra = np.zeros(0, dtype=np.int64)
+        self._theta_last: np.ndarray | None = None
         self.walk_steps: list[int] = []
         self.walk_misses = 0
+        # answers per stage: walk, candidate list, top list, not found
+        self.stage_counts = np.zeros(4, dtype=np.int64)
 
-    def _facet_neighbours(self, labels: list[np.ndarray]) -> np.ndarray:
-        """Per row of ``H_all``: the stored region across that facet (-1: not stored)."""
-        out = np.full(self.k_all.size, -1, dtype=np.int64)
-        for j, (a, lab) in enumerate(zip(self.active_sets, labels, strict=True)):
-            base = int(self.starts[j])
-            aset = set(a)
-            for r, code in enumerate(lab.tolist()):
-                c = abs(code) - 1
-                nb = tuple(sorted(aset | {c})) if code > 0 else tuple(sorted(aset - {c}))
-                out[base + r] = self.index.get(nb, -1)
-        return out
-
-    def fresh(self) -> ExplicitLaw:
-        """A copy sharing the (read-only) regions with its own point-location state: one per
-        controller instance, so a process builds each law's regions once."""
-        c = copy.copy(self)
-        c._last, c._theta_last, c.walk_steps, c.walk_misses = -1, None, [], 0
-        return c
-
-    def anchor(self, theta: np.ndarray, active_set: tuple[int, ...]) -> int:
-        """Start the next walk from ``theta`` in the region of ``active_set`` (e.g. the active set
-        of an implicit QP solution after a fallback); returns the region or -1 if not stored."""
-        j = self.index.get(tuple(active_set), -1)
-        self._last = j
-        self._theta_last = np.array(theta, dtype=np.float64) if j >= 0 else None
-        return j
-
-    @property
-    def n_regions(self) -> int:
-        return len(self.active_sets)
+    # ------------------------------------------------------------------ construction
+    def _regions(self, active_sets: list[tuple[int, ...]], order: np.ndarray) -> dict:
+        qp = self.qp
+        n, dim = qp.F.shape
+        m = qp.G.shape[0]
+        Hinv = np.linalg.inv(qp.H)
+        Zs, z0s, Lams, lam0s, dscs, pscs, act_ptr, act_idx, kept = (
+            [],
+            [],
+            [],
+            [],
+            [],
+            [],
+            [0],
+            [],
+            [],
+        )
+        for idx in order.tolist():
+            act = np.asarray(active_sets[idx], dtype=np.int64)
+            region = self._region(act, Hinv)
+            if region is None:
+                continue
+            Z, z0, Lam, lam0, dsc, psc = region
+            Zs.append(Z)
+            z0s.append(z0)
+            Lams.append(Lam)
+            lam0s.append(lam0)
+            dscs.append(dsc)
+            pscs.append(psc)
+            act_idx.append(act)
+            act_ptr.append(act_ptr[-1] + act.size)
+            kept.append(idx)
+        c = np.ascontiguousarray
+        return {
+            "Z": c(np.array(Zs) if Zs else np.zeros((0, n, dim))),
+            "z0": c(np.array(z0s) if z0s else np.zeros((0, n))),
+            "act_ptr": np.asarray(act_ptr, dtype=np.int64),
+            "act_idx": c(np.concatenate(act_idx) if act_idx else np.zeros(0, np.int64)),
+            "Lam": c(np.vstack(Lams) if Lams else np.zeros((0, dim))),
+            "lam0": c(np.concatenate(lam0s) if lam0s else np.zeros(0)),
+            "dsc": c(np.concatenate(dscs) if dscs else np.zeros(0)),
+            "psc": c(np.array(pscs) if pscs else np.zeros((0, m))),
+            "kept": np.asarray(kept, dtype=np.int64),
+        }
 
     def _region(self, act: np.ndarray, Hinv: np.ndarray):
+        """(Z, z0, Λ, λ0, dual row scales, primal row scales) of the region of ``act``, or None
+        (LICQ fails, or a θ-independent row is violated: no full-dimensional region)."""
         qp = self.qp
         m = qp.G.shape[0]
-        inact = np.setdiff1d(np.arange(m), act)
         GA = qp.G[act]
         if act.size:
             S = GA @ Hinv @ GA.T
@@ -392,98 +429,215 @@ class ExplicitLaw:
             lam0 = np.zeros(0)
             Z = -Hinv @ qp.F
             z0 = -Hinv @ qp.f0
-        GI = qp.G[inact]
-        # primal feasibility of the inactive rows, dual feasibility of the active ones
-        Hr = np.vstack([GI @ Z - qp.W[inact], -Lam])
-        kr = np.concatenate([qp.w0[inact] - GI @ z0, lam0])
-        # Row labels: crossing a primal row i adds constraint i to the active set, crossing the
-        # dual row of an active constraint a drops a (the region's neighbour across that facet).
-        label = np.concatenate([inact + 1, -(act + 1)]).astype(np.int64)
-        # rows with no θ-dependence are constant: drop the satisfied ones, reject the region otherwise
-        const = np.all(np.abs(Hr) < 1e-14, axis=1)
-        if np.any(kr[const] < -1e-9):
+        # primal feasibility of the inactive rows, G_i z(θ) - b_i(θ) <= 0, as rows in θ
+        Hp = qp.G @ Z - qp.W
+        kp = qp.w0 - qp.G @ z0
+        inactive = np.ones(m, dtype=bool)
+        inactive[act] = False
+        # Each row's violation is scaled by its inf-norm in θ (a relative tolerance); rows with
+        # no θ-dependence are constant: satisfied ones are skipped (scale 0), a violated one
+        # means no region.
+        sp = np.abs(Hp).max(axis=1)
+        const_p = sp < 1e-14
+        if np.any(inactive & const_p & (kp < -1e-9)):
             return None
-        Hr, kr, label = Hr[~const], kr[~const], label[~const]
-        # scale rows so the tolerance is relative
-        s = np.maximum(np.abs(Hr).max(axis=1), 1e-12)
-        return Hr / s[:, None], kr / s, Z, z0, label
+        psc = np.where(inactive & ~const_p, 1.0 / np.maximum(sp, 1e-12), 0.0)
+        sd = np.abs(Lam).max(axis=1) if act.size else np.zeros(0)
+        const_d = sd < 1e-14
+        if np.any(const_d & (lam0 < -1e-9)):
+            return None
+        dsc = np.where(~const_d, 1.0 / np.maximum(sd, 1e-12), 0.0)
+        return Z, z0, Lam, lam0, dsc, psc
 
+    def _graph(self, kept: np.ndarray, transitions: list[tuple[int, int, int]]) -> dict:
+        """Facet neighbours, swap neighbours, candidate and top lists (set operations only)."""
+        R, m = self.n_regions, self.qp.G.shape[0]
+        ptr = self.arrays["act_ptr"].tolist()
+        # across primal facet i of region j: the set with i added; across the dual facet of
+        # active c: the set with c dropped.  Both from the drop-one subsets of every set.
+        pnb = np.full((R, m), -1, dtype=np.int64)
+        dnb = np.full(int(ptr[-1]) if ptr else 0, -1, dtype=np.int64)
+        for k, act in enumerate(self.active_sets):
+            for t, c in enumerate(act):
+                j = self.index.get(act[:t] + act[t + 1 :], -1)
+                dnb[ptr[k] + t] = j
+                if j >= 0:
+                    pnb[j, c] = k
+        sw_start, sw_idx, sw_add, sw_rem = _swaps(self.active_sets)
+        # candidate lists: the most frequent successors in training closed loops, then the
+        # one-constraint neighbours, then the swaps; each at most K_CANDIDATES long
+        succ: list[list[tuple[int, int]]] = [[] for _ in range(R)]
+        for i, j, cnt in transitions:
+            succ[i].append((-cnt, j))
+        nbs = _neighbours(self.active_sets)
+        rows = []
+        for j in range(R):
+            seen: dict[int, None] = {}
+            for c in [k for _, k in sorted(succ[j])] + nbs[j]:
+                seen.setdefault(c, None)
+            for c in sw_idx[sw_start[j] : sw_start[j + 1]].tolist():
+                seen.setdefault(c, None)
+            seen.pop(j, None)
+            rows.append(list(seen)[: self.K_CANDIDATES])
+        cand_start, cand_idx = _csr(rows)
+        return {
+            "pnb": pnb,
+            "dnb": dnb,
+            "sw_start": sw_start,
+            "sw_idx": sw_idx,
+            "sw_add": sw_add,
+            "sw_rem": sw_rem,
+            "cand_start": cand_start,
+            "cand_idx": cand_idx,
+            # the regions are stored most visited first
+            "top": np.arange(min(R, self.K_TOP), dtype=np.int64),
+        }
+
+    def fresh(self) -> ExplicitLaw:
+        """A copy sharing the (read-only) regions with its own point-location state: one per
+        controller instance, so a process builds each law's regions once."""
+        c = copy.copy(self)
+        c._reset_state()
+        c._b, c._b_last = np.empty_like(self._b), np.empty_like(self._b_last)
+        c._za, c._zb = np.empty_like(self._za), np.empty_like(self._zb)
+        c._probe, c._bprobe = np.empty_like(self._probe), np.empty_like(self._bprobe)
+        return c
+
+    def anchor(self, theta: np.ndarray, active_set: tuple[int, ...]) -> int:
+        """Start the next walk from ``theta`` in the region of ``active_set`` (e.g. the active set
+        of an implicit QP solution after a fallback); returns the region or -1 if not stored (the
+        next location then starts from the candidate lists of the last region located)."""
+        act = tuple(int(c) for c in active_set)
+        j = self.index.get(act, -1)
+        self._last = j
+        if j >= 0:
+            self._theta_last = np.array(theta, dtype=np.float64)
+            self._b_last[:] = self.qp.W @ self._theta_last + self.qp.w0
+            self._hint = j
+            self._extra = np.zeros(0, dtype=np.int64)
+        else:
+            # θ is in no stored region; the next parameters likely re-enter one next to this
+            # active set: the stored sets one constraint away become extra candidates
+            self._theta_last = None
+            near = [self.index.get(act[:k] + act[k + 1 :], -1) for k in range(len(act))]
+            near += self._supersets.get(act, [])
+            near = list(dict.fromkeys(c for c in near if c >= 0))[: self.K_CANDIDATES]
+            self._extra = np.asarray(near, dtype=np.int64)
+        return j
+
+    @property
+    def n_regions(self) -> int:
+        return len(self.active_sets)
+
+    @property
+    def nbytes(self) -> int:
+        """Memory of the stored regions and their graph, bytes."""
+        return int(sum(x.nbytes for x in self.arrays.values()))
+
+    # ------------------------------------------------------------------ online
     def locate(self, theta: np.ndarray) -> int:
-        """Region index (scan order) containing θ, or -1.
+        """Region index (stored order) containing θ, or -1.
 
-        ``method = "walk"`` (default): follow the segment from the last located parameter to θ
-        through the region graph, crossing at each step the first facet the segment leaves by
-        (the parametric active-set path, as an online active-set QP solver's homotopy), at most
-        ``max_walk`` steps; -1 when the path leaves the stored regions, the walk is too long or
-        there is no anchor yet.  Its worst case is bounded by ``max_walk`` region tests.
-        On a walk miss ``on_miss = "qp"`` (default) answers -1, so the caller's implicit QP
-        answers and :meth:`anchor` s the next walk (worst case: ``max_walk`` region tests plus
-        one QP); ``"scan"`` scans instead.
-        ``method = "scan"``: the previous region, its neighbours, then every region (unbounded
-        worst case; kept for comparison).  Without an anchor (the first call, or after a miss
-        until :meth:`anchor`) the scan runs once: at an episode's first step the parameter is
-        at rest and lies in the first (most visited) region.
+        ``method = "bounded"`` (default): the compiled bounded point location
+        (:func:`~vehgym.baselines._point_location.locate_bounded`: walk from the last located
+        parameter, at most ``max_walk`` facets, then the bounded candidate lists, then the
+        ``K_TOP`` most visited regions), at most ``max_walk + 1 + 4 K_CANDIDATES + K_TOP``
+        region tests; -1 means θ is in none of them (the caller solves the QP and
+        :meth:`anchor` s).  ``method = "scan"``: every region (unbounded; for analysis).
         """
         if self.n_regions == 0:
             return -1
         theta = np.ascontiguousarray(theta, dtype=np.float64)
-        if self.method == "walk" and self._last >= 0 and self._theta_last is not None:
-            j, reached, steps = _walk(
-                self._theta_last,
-                theta,
-                self.H_all,
-                self.k_all,
-                self.starts,
-                self.row_neighbour,
-                self.row_label,
-                self._sw_start,
-                self._sw_idx,
-                self._sw_add,
-                self._sw_rem,
-                self.tol,
-                self._last,
-                self.max_walk,
-            )
+        if self.method == "scan":
+            return self.locate_scan(theta)
+        a = self.arrays
+        anchored = self._last >= 0 and self._theta_last is not None
+        j, steps, stage = locate_bounded(
+            theta,
+            self._theta_last if anchored else theta,
+            self._b_last,
+            self._last if anchored else -1,
+            self._hint,
+            self.max_walk,
+            self.tol,
+            self._Wp,
+            self._Wi,
+            self._Wv,
+            self._w0,
+            self._G,
+            a["Z"],
+            a["z0"],
+            a["act_ptr"],
+            a["act_idx"],
+            a["Lam"],
+            a["lam0"],
+            a["dsc"],
+            a["psc"],
+            a["pnb"],
+            a["dnb"],
+            a["sw_start"],
+            a["sw_idx"],
+            a["sw_add"],
+            a["sw_rem"],
+            a["cand_start"],
+            a["cand_idx"],
+            self._extra,
+            a["top"],
+            self._b,
+            self._za,
+            self._zb,
+            self._probe,
+            self._bprobe,
+        )
+        self.stage_counts[stage] += 1
+        if anchored:
             self.walk_steps.append(int(steps))
-            j = int(j)
-            if j >= 0:
-                self._last, self._theta_last = j, theta.copy()
-                return j
-            self.walk_misses += 1
-            # The path left the stored one-constraint / swap neighbours (a crossing that changes
-            # 3+ constraints at once).  on_miss "qp": answer -1, so the caller solves the QP
-            # (bounded: one hot-started DAQP solve) and re-anchors; "scan": the scan below,
-            # starting at the region the walk reached (exhaustive, unbounded).
-            if self.on_miss == "qp":
-                self._last, self._theta_last = -1, None
-                return -1
-            self._last = int(reached)
-        # No anchor (an episode's first step), a walk miss, or method "scan": the scan below.
-        j = int(
-            _locate(
+            if stage != 0:
+                self.walk_misses += 1
+        if j >= 0:
+            self._last = self._hint = int(j)
+            self._extra = self._extra[:0]
+            self._theta_last = theta.copy()
+            self._b_last, self._b = self._b, self._b_last  # b(θ) becomes the next walk's b0
+        else:
+            self._last, self._theta_last = -1, None
+        return int(j)
+
+    def locate_scan(self, theta: np.ndarray) -> int:
+        """Exhaustive location (every region, most visited first): unbounded, for analysis."""
+        a = self.arrays
+        return int(
+            locate_scan(
                 np.ascontiguousarray(theta, dtype=np.float64),
-                self.H_all,
-                self.k_all,
-                self.starts,
                 self.tol,
-                self._last,
-                self._nb_start,
-                self._nb_idx,
+                self._Wp,
+                self._Wi,
+                self._Wv,
+                self._w0,
+                self._G,
+                a["Z"],
+                a["z0"],
+                a["act_ptr"],
+                a["Lam"],
+                a["lam0"],
+                a["dsc"],
+                a["psc"],
+                np.empty(self._w0.size),
+                np.empty(self.qp.H.shape[0]),
             )
         )
-        if j >= 0:
-            self._last, self._theta_last = j, theta.copy()
-        return j
 
     def evaluate(self, theta: np.ndarray) -> tuple[np.ndarray | None, int]:
         """(first ``n_out`` entries of z*(θ), region) or (None, -1) outside the stored regions."""
         j = self.locate(theta)
         if j < 0:
             return None, -1
-        return self.gains[j] @ theta + self.offsets[j], j
+        k = self.n_out
+        return self.arrays["Z"][j, :k] @ theta + self.arrays["z0"][j, :k], j
 
     # ------------------------------------------------------------------ storage
     def save(self, path: Path, key: str, meta: dict) -> None:
+        """Write the active sets (stored order), counts, transitions and ``meta`` as JSON."""
         path.parent.mkdir(parents=True, exist_ok=True)
         payload = {
             "key": key,
@@ -491,15 +645,22 @@ class ExplicitLaw:
             "active_sets": [list(a) for a in self.active_sets],
             "counts": self.counts,
         }
+        if self.transitions:
+            payload["transitions"] = [list(t) for t in self.transitions]
         path.write_text(json.dumps(payload))
 
     @staticmethod
     def load_active_sets(
-        path: Path, key: str
+        path: Path, key: str, with_transitions: bool = False
     ) -> tuple[list[tuple[int, ...]], list[int], dict] | None:
+        """(active sets, counts, meta) of the stored law at ``path`` if its key is ``key``;
+        ``with_transitions``: meta["transitions"] holds the stored region transitions."""
         if not path.exists():
             return None
         data = json.loads(path.read_text())
         if data.get("key") != key:
             return None
-        return [tuple(a) for a in data["active_sets"]], list(data["counts"]), data.get("meta", {})
+        meta = dict(data.get("meta", {}))
+        if with_transitions:
+            meta["transitions"] = [tuple(t) for t in data.get("transitions", [])]
+        return [tuple(a) for a in data["active_sets"]], list(data["counts"]), meta

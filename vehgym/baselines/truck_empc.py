@@ -16,7 +16,10 @@ design (with ``v_design`` set) uses that one law only.
 
 Build the stored laws (each keyed by a hash of its QP, so a design change asks for a rebuild)::
 
-    python -m vehgym.baselines.truck_empc build [--speeds 12 13.5 15 16.5 18] [--seeds 40] [--paper]
+    python -m vehgym.baselines.truck_empc build [--speeds 12 13.5 15 16.5 18] [--seeds 240] [--paper]
+
+(defaults: 240 randomized closed loops and 1 perturbed copy of each parameter for the
+offset-free laws, 40 and 4 for ``--paper``: what the stored files were built with).
 """
 
 from __future__ import annotations
@@ -57,10 +60,9 @@ def law_path_for(v_design: float, offset_free: bool = True) -> Path:
 
 _VERSION = "1"
 
-# Laws built in this process, keyed by (file, QP hash): the regions (≈250 MB and seconds of
-# linear algebra per law, see README) are computed once per process; controllers get a
-# :meth:`ExplicitLaw.fresh` view.  Not cached on disk: the regions are ~3000x the active-set
-# file and rebuilding them is about as fast as reading them back.
+# Laws built in this process, keyed by (file, QP hash): the regions are computed once per
+# process (and cached on disk across processes, ExplicitLaw.cached); controllers get a
+# :meth:`ExplicitLaw.fresh` view.
 _LAW_CACHE: dict[tuple[str, str], tuple[ExplicitLaw, dict]] = {}
 _QP_CACHE: dict[tuple, tuple[AffineQP, str]] = {}
 
@@ -128,11 +130,16 @@ def law_key(qp: AffineQP) -> str:
     return f"{_VERSION}-{qp.fingerprint()}"
 
 
-def _collect_thetas(design: TruckMPCDesign, seeds: int, env_kwargs: dict) -> list[np.ndarray]:
-    """Closed-loop parameters of the implicit MPC: the paper manoeuvre at the design speed and
-    ``seeds`` randomized scenarios with speeds within ±0.75 m/s of it (training seeds 0..N-1);
-    for the offset-free design every second randomized run also has the env's
-    ``param_randomization=0.2`` and ``sensor_noise=1`` (the disturbance estimate then moves)."""
+def _collect_thetas(
+    design: TruckMPCDesign, seeds: int, env_kwargs: dict, progress: bool = False
+) -> list[np.ndarray]:
+    """Closed-loop parameters of the implicit MPC, one (solves, dim) array per episode, in
+    order: the paper manoeuvre at the design speed and ``seeds`` randomized scenarios with
+    speeds within ±0.75 m/s of it.  The scenarios come from their own generator
+    (``np.random.default_rng(0)``), not from the env's seeded draw the evaluation uses (seeds
+    1000-1019) or the off-paper benchmark (200-249); the env seeds 0..N passed here only drive
+    the parameter mismatch and noise: for the offset-free design every second randomized run
+    has the env's ``param_randomization=0.2`` and ``sensor_noise=1`` (so ŵ moves)."""
     import gymnasium as gym
 
     from ..envs.truck_scenarios import TruckScenario
@@ -145,6 +152,8 @@ def _collect_thetas(design: TruckMPCDesign, seeds: int, env_kwargs: dict) -> lis
             thetas.append(pack_theta(args))
             return super().solve_qp(args)
 
+    from tqdm.auto import tqdm
+
     if design.v_design is None:
         raise ValueError("an explicit law is built for one design speed: set design.v_design")
     v = design.v_design
@@ -153,19 +162,22 @@ def _collect_thetas(design: TruckMPCDesign, seeds: int, env_kwargs: dict) -> lis
     for _ in range(seeds):
         sc = TruckScenario.sample(rng)
         scenarios.append(dataclasses.replace(sc, v0=float(rng.uniform(v - 0.75, v + 0.75))))
-    for seed, sc in enumerate(scenarios):
+    episodes: list[np.ndarray] = []
+    for seed, sc in enumerate(tqdm(scenarios, desc="closed loop", disable=not progress)):
         kw = dict(env_kwargs)
         if design.estimator is not None and seed % 2 == 1:
             kw = {"param_randomization": 0.2, "sensor_noise": 1.0, **kw}
         env = gym.make("TruckRollover-v0", scenario=sc, **kw)
+        thetas.clear()
         rollout(env, Recorder(design), seed=seed)
-    return thetas
+        episodes.append(np.array(thetas))
+    return episodes
 
 
 def build_law(
     design: TruckMPCDesign | None = None,
-    seeds: int = 40,
-    perturbations: int = 4,
+    seeds: int = 240,
+    perturbations: int = 1,
     env_kwargs: dict | None = None,
     path: Path | None = None,
     progress: bool = True,
@@ -184,8 +196,8 @@ def build_law(
     ctrl = TruckMPC(design)
     ctrl.reset(env)
     qp = parametric_qp(ctrl)
-    thetas = _collect_thetas(design, seeds, env_kwargs)
-    T = np.array(thetas)
+    episodes = _collect_thetas(design, seeds, env_kwargs, progress)
+    T = np.vstack(episodes)
     rng = np.random.default_rng(12345)
     spread = T.std(axis=0)
     nu = ctrl._nu
@@ -200,18 +212,36 @@ def build_law(
     S = np.vstack(samples)
     counts: dict[tuple[int, ...], int] = {}
     failed = 0
+    seq: list[tuple[int, ...] | None] = []  # the closed-loop active sets, in order
     for th in tqdm(S, desc="empc active sets", disable=not progress, leave=False):
         z, flag = solve_exact(qp, th)
         if flag <= 0:
             failed += 1
+            seq.append(None)
             continue
         a = active_set_of(qp, th, z)
         counts[a] = counts.get(a, 0) + 1
+        seq.append(a)
     sets = list(counts)
-    law = ExplicitLaw(qp, sets, [counts[s] for s in sets], n_out=nu)
+    index = {a: i for i, a in enumerate(sets)}
+    # Region-to-region transitions of consecutive closed-loop solves (the point location's
+    # candidate lists when the walk misses): pairs within one episode, counted.
+    moves: dict[tuple[int, int], int] = {}
+    start = 0
+    for ep in episodes:
+        for k in range(start + 1, start + len(ep)):
+            a, b = seq[k - 1], seq[k]
+            if a is not None and b is not None and a != b:
+                key = (index[a], index[b])
+                moves[key] = moves.get(key, 0) + 1
+        start += len(ep)
+    transitions = [(i, j, n) for (i, j), n in moves.items()]
+    law = ExplicitLaw(qp, sets, [counts[s] for s in sets], n_out=nu, transitions=transitions)
     meta = {
         "design": dataclasses.asdict(design),
+        "closed_loop_runs": len(episodes),
         "closed_loop_points": int(T.shape[0]),
+        "transitions": len(transitions),
         "sample_points": int(S.shape[0]),
         "active_sets_found": len(sets),
         "regions": law.n_regions,
@@ -324,12 +354,16 @@ class TruckEMPC(TruckMPC):
             qp, lkey = _QP_CACHE[qkey]
             key = (str(path), lkey)
             if key not in _LAW_CACHE:
-                stored = ExplicitLaw.load_active_sets(path, key[1])
+                stored = ExplicitLaw.load_active_sets(path, key[1], with_transitions=True)
                 if stored is None:
                     self._raise_no_law(path, key[1], v)
                 assert stored is not None
                 sets, counts, meta = stored
-                _LAW_CACHE[key] = (ExplicitLaw(qp, sets, counts, n_out=self._nu), meta)
+                moves = meta.pop("transitions")
+                law, source = ExplicitLaw.cached(
+                    path.stem, key[1], qp, sets, counts, n_out=self._nu, transitions=moves
+                )
+                _LAW_CACHE[key] = (law, {**meta, "regions_from": source})
             self._laws[v] = _LAW_CACHE[key]
         if self.law is None or self.law.qp is not self._laws[v][0].qp:
             self.law = self._laws[v][0]
@@ -409,7 +443,10 @@ def main(argv: list[str] | None = None) -> int:
         "--speeds", type=float, nargs="+", default=list(SPEED_BANDS), help="design speeds, m/s"
     )
     b.add_argument(
-        "--seeds", type=int, default=40, help="randomized closed-loop scenarios per speed"
+        "--seeds",
+        type=int,
+        default=None,
+        help="randomized closed-loop scenarios per speed (default 240; 40 with --paper)",
     )
     b.add_argument(
         "--paper",
@@ -419,8 +456,8 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument(
         "--perturbations",
         type=int,
-        default=4,
-        help="perturbed copies of every closed-loop parameter",
+        default=None,
+        help="perturbed copies of every closed-loop parameter (default 1; 4 with --paper)",
     )
     args = ap.parse_args(argv)
     for v in args.speeds:
@@ -428,8 +465,10 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"design speed must exceed 2 m/s, got {v}")
         _, meta = build_law(
             dataclasses.replace(EMPC_PAPER_DESIGN if args.paper else EMPC_DESIGN, v_design=v),
-            seeds=args.seeds,
-            perturbations=args.perturbations,
+            seeds=args.seeds if args.seeds is not None else (40 if args.paper else 240),
+            perturbations=(
+                args.perturbations if args.perturbations is not None else (4 if args.paper else 1)
+            ),
         )
         print(
             f"v_design {v:5.1f} m/s: "

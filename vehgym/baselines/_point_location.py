@@ -1,0 +1,308 @@
+"""Compiled point location of an explicit (piecewise-affine) MPC law with a bounded worst case.
+
+The critical regions of :class:`~vehgym.baselines.explicit_mpc.ExplicitLaw` are stored in
+*factored* form instead of as explicit inequality matrices.  For region j with active set 𝒜:
+
+    z(θ) = Z_j θ + z0_j              (the QP solution, n entries)
+    λ(θ) = Λ_j θ + λ0_j              (the active multipliers, |𝒜| entries)
+    θ ∈ region j  ⇔  λ(θ) ≥ 0  and  G_i z(θ) ≤ b_i(θ) = W_i θ + w0_i  for i ∉ 𝒜
+
+G, W, w0 are shared by all regions, so a region costs (n + |𝒜|) · dim numbers instead of
+(m rows) · dim: for the truck (n = 14, |𝒜| ≈ 8, m = 202, dim = 95) about 9x less memory, and a
+membership test is ~5 000 multiply-adds (b(θ) once per call, from a sparse W) instead of ~19 000.
+Each row's violation is divided by the inf-norm of that row as a function of θ (``psc``/``dsc``
+hold the inverses; 0 marks a row that is constant in θ and satisfied, or an active row), so the
+tolerance is relative, as in the explicit form.
+
+:func:`locate_bounded` is the online point location; it tests at most
+``max_walk + 1 + 4 * K + len(top)`` regions (K: the candidate-list length) and then gives up
+(the caller solves the QP):
+
+1. **walk**: from the last located parameter θ0 in region j, follow θ(t) = θ0 + t (θ1 − θ0)
+   through stored facet neighbours (the parametric active-set path), at most ``max_walk``
+   facets; one test when θ1 is still in j (the usual case);
+2. **candidate lists**: on a walk miss (a crossing that changes 3+ constraints at once, or
+   leaves the stored regions), the bounded per-region candidate lists of the region the walk
+   reached, of the anchor and of the last located region: the regions most often met next in
+   the training closed loops, then one-constraint and swap neighbours;
+   after a QP fallback whose active set is not stored, the stored regions one constraint away
+   from that set;
+3. **top list**: the most visited regions (an episode's first step: the parameter at rest).
+
+Every region is exact, so the search order changes only the time, never the answer.
+"""
+
+from __future__ import annotations
+
+import numba
+
+__all__ = ["locate_bounded", "locate_scan", "b_vector"]
+
+
+@numba.njit(cache=True)
+def b_vector(theta, Wp, Wi, Wv, w0, out):
+    """out = W θ + w0 with W in CSR form (W is ~25 % dense for the truck)."""
+    for i in range(w0.shape[0]):
+        acc = w0[i]
+        for t in range(Wp[i], Wp[i + 1]):
+            acc += Wv[t] * theta[Wi[t]]
+        out[i] = acc
+
+
+@numba.njit(cache=True)
+def _z_of(theta, Z, z0, j, out):
+    n, dim = Z.shape[1], Z.shape[2]
+    for a in range(n):
+        acc = z0[j, a]
+        for c in range(dim):
+            acc += Z[j, a, c] * theta[c]
+        out[a] = acc
+
+
+@numba.njit(cache=True)
+def _inside(theta, b, j, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, z):
+    """θ (with b = b(θ)) satisfies region j's inequalities to ``tol``; exits at the first
+    violated row, dual rows (cheap) first."""
+    dim = theta.shape[0]
+    for t in range(ap[j], ap[j + 1]):
+        s = dsc[t]
+        if s == 0.0:
+            continue
+        acc = lam0[t]
+        for c in range(dim):
+            acc += Lam[t, c] * theta[c]
+        if -acc * s > tol:
+            return False
+    _z_of(theta, Z, z0, j, z)
+    m, n = G.shape
+    for i in range(m):
+        s = psc[j, i]
+        if s == 0.0:
+            continue
+        acc = -b[i]
+        for a in range(n):
+            acc += G[i, a] * z[a]
+        if acc * s > tol:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _walk(
+    theta0,
+    b0,
+    theta1,
+    b1,
+    j,
+    max_walk,
+    tol,
+    G,
+    Z,
+    z0,
+    ap,
+    ai,
+    Lam,
+    lam0,
+    dsc,
+    psc,
+    pnb,
+    dnb,
+    sw_start,
+    sw_idx,
+    sw_add,
+    sw_rem,
+    za,
+    zb,
+    probe,
+    bprobe,
+):
+    """Follow the segment θ0 → θ1 from region j (which holds θ0); returns (region holding θ1 or
+    -1, region reached, facets crossed).  Where the region across a facet is not stored as the
+    one-constraint neighbour (a degenerate crossing: constraint c enters while another leaves),
+    the stored swap neighbours (c in, one out; or c out, one in) holding the point just past the
+    crossing are tried."""
+    dim = theta0.shape[0]
+    m, n = G.shape
+    t_cur = 0.0
+    for step in range(max_walk + 1):
+        if _inside(theta1, b1, j, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, za):
+            return j, j, step
+        if step == max_walk:
+            return -1, j, step
+        # first facet the segment leaves region j by: s(t) = s0 + t (s1 - s0) crosses 0
+        _z_of(theta0, Z, z0, j, za)
+        _z_of(theta1, Z, z0, j, zb)
+        t_min = 2.0
+        code = 0  # +(i+1): primal row i (adds constraint i); -(t+1): dual entry t (drops ai[t])
+        for i in range(m):
+            s = psc[j, i]
+            if s == 0.0:
+                continue
+            s0 = -b0[i]
+            s1 = -b1[i]
+            for a in range(n):
+                s0 += G[i, a] * za[a]
+                s1 += G[i, a] * zb[a]
+            s0 *= s
+            s1 *= s
+            if s1 > tol:
+                t = -s0 / (s1 - s0) if s1 - s0 > 0.0 else 0.0
+                if t < t_cur:
+                    t = t_cur
+                if t < t_min:
+                    t_min = t
+                    code = i + 1
+        for t_ in range(ap[j], ap[j + 1]):
+            s = dsc[t_]
+            if s == 0.0:
+                continue
+            s0 = lam0[t_]
+            s1 = lam0[t_]
+            for c in range(dim):
+                s0 += Lam[t_, c] * theta0[c]
+                s1 += Lam[t_, c] * theta1[c]
+            s0 *= -s
+            s1 *= -s
+            if s1 > tol:
+                t = -s0 / (s1 - s0) if s1 - s0 > 0.0 else 0.0
+                if t < t_cur:
+                    t = t_cur
+                if t < t_min:
+                    t_min = t
+                    code = -(t_ + 1)
+        if code == 0:  # rounding: θ1 failed the test but crosses no facet; give up
+            return -1, j, step
+        if code > 0:
+            nb = pnb[j, code - 1]
+            c = code - 1
+        else:
+            nb = dnb[-code - 1]
+            c = ai[-code - 1]
+        if nb < 0:
+            tp = min(t_min + 1e-6, 1.0)
+            for q in range(dim):
+                probe[q] = theta0[q] + tp * (theta1[q] - theta0[q])
+            for q in range(m):
+                bprobe[q] = b0[q] + tp * (b1[q] - b0[q])
+            for t_ in range(sw_start[j], sw_start[j + 1]):
+                if (code > 0 and sw_add[t_] == c) or (code < 0 and sw_rem[t_] == c):
+                    cand = sw_idx[t_]
+                    if _inside(
+                        probe, bprobe, cand, G, Z, z0, ap, Lam, lam0, dsc, psc, 1e3 * tol, za
+                    ):
+                        nb = cand
+                        break
+            if nb < 0:
+                return -1, j, step
+        j = nb
+        t_cur = t_min
+    return -1, j, max_walk
+
+
+@numba.njit(cache=True)
+def locate_bounded(
+    theta,
+    theta0,
+    b0,
+    last,
+    hint,
+    max_walk,
+    tol,
+    Wp,
+    Wi,
+    Wv,
+    w0,
+    G,
+    Z,
+    z0,
+    ap,
+    ai,
+    Lam,
+    lam0,
+    dsc,
+    psc,
+    pnb,
+    dnb,
+    sw_start,
+    sw_idx,
+    sw_add,
+    sw_rem,
+    cand_start,
+    cand_idx,
+    extra,
+    top,
+    b,
+    za,
+    zb,
+    probe,
+    bprobe,
+):
+    """Bounded point location (module docstring); writes b(θ) into ``b``.  ``extra``: more
+    candidates tried before the top list (the stored neighbours of an unstored active set the
+    caller's QP found last).
+
+    Returns (region or -1, facets crossed, stage): stage 0 walk, 1 candidate list, 2 top list,
+    3 not found; ``last`` (with θ0, b0) anchors the walk, ``hint`` (-1: none) is the last region
+    located."""
+    b_vector(theta, Wp, Wi, Wv, w0, b)
+    reached = -1
+    steps = 0
+    if last >= 0:
+        j, reached, steps = _walk(
+            theta0,
+            b0,
+            theta,
+            b,
+            last,
+            max_walk,
+            tol,
+            G,
+            Z,
+            z0,
+            ap,
+            ai,
+            Lam,
+            lam0,
+            dsc,
+            psc,
+            pnb,
+            dnb,
+            sw_start,
+            sw_idx,
+            sw_add,
+            sw_rem,
+            za,
+            zb,
+            probe,
+            bprobe,
+        )
+        if j >= 0:
+            return j, steps, 0
+    for k in range(3):
+        src = reached if k == 0 else (last if k == 1 else hint)
+        if src < 0 or (k == 1 and src == reached) or (k == 2 and (src == reached or src == last)):
+            continue
+        for t in range(cand_start[src], cand_start[src + 1]):
+            c = cand_idx[t]
+            if _inside(theta, b, c, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, za):
+                return c, steps, 1
+    for t in range(extra.shape[0]):
+        c = extra[t]
+        if _inside(theta, b, c, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, za):
+            return c, steps, 1
+    for t in range(top.shape[0]):
+        c = top[t]
+        if _inside(theta, b, c, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, za):
+            return c, steps, 2
+    return -1, steps, 3
+
+
+@numba.njit(cache=True)
+def locate_scan(theta, tol, Wp, Wi, Wv, w0, G, Z, z0, ap, Lam, lam0, dsc, psc, b, za):
+    """Exhaustive point location over every region in stored order (most visited first):
+    unbounded, for analysis (coverage checks, partition figures)."""
+    b_vector(theta, Wp, Wi, Wv, w0, b)
+    for j in range(Z.shape[0]):
+        if _inside(theta, b, j, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, za):
+            return j
+    return -1

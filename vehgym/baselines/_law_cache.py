@@ -63,7 +63,8 @@ def _write(path: Path, key: str, arrays: dict[str, np.ndarray]) -> bool:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
         try:
             with os.fdopen(fd, "wb") as f:
-                np.savez(f, cache_key=np.array(key), **arrays)
+                # (numpy's stub matches **arrays against allow_pickle: bool)
+                np.savez(f, cache_key=np.array(key), **arrays)  # type: ignore[arg-type]
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):

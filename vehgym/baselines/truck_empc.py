@@ -230,9 +230,9 @@ def build_law(
     start = 0
     for ep in episodes:
         for k in range(start + 1, start + len(ep)):
-            a, b = seq[k - 1], seq[k]
-            if a is not None and b is not None and a != b:
-                key = (index[a], index[b])
+            before, after = seq[k - 1], seq[k]
+            if before is not None and after is not None and before != after:
+                key = (index[before], index[after])
                 moves[key] = moves.get(key, 0) + 1
         start += len(ep)
     transitions = [(i, j, n) for (i, j), n in moves.items()]

@@ -398,7 +398,15 @@ class TruckEMPC(TruckMPC):
         du, j = self.law.evaluate(theta)
         self.regions.append(j)
         if j < 0:
-            self.fallbacks += 1  # outside the stored regions, or a walk miss (law.walk_misses)
+            # No stored region found: solve the same QP, the law's affine mpQP at θ, with DAQP
+            # (exact active set; ~0.1 ms against ~0.5 ms for the implicit MPC's path, which
+            # rebuilds the condensed QP from the arguments) and anchor the next location on its
+            # active set.  Only if that fails does the implicit MPC (with its fallback plan) answer.
+            self.fallbacks += 1
+            z, flag = solve_exact(self.law.qp, theta)
+            if flag > 0:
+                self.law.anchor(theta, active_set_of(self.law.qp, theta, z))
+                return args["u_prev"] + z[: self._nu]
             u0 = super().solve_qp(args)
             # Anchor the next walk on the implicit solution's active set (z = [ΔU, slack]).
             sol = self.last_solution

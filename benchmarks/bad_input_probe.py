@@ -93,7 +93,7 @@ TRUCK_NUMBERS = {
     "param_randomization": (0.0, 0.5, False, True, False),
     "rollover_lift_time": (0.0, 15.0, False, False, False),
     "max_lateral_error": (0.0, 100.0, True, False, False),
-    "max_substep": (1e-4, 1e-3, False, False, False),
+    "max_substep": (1e-4, 4e-3, False, False, False),  # the default etdrk4's range (rk4: 1e-3)
 }
 WHEEL_NUMBERS = {
     "dt": (1e-3, 0.1, False, False, False),
@@ -115,8 +115,8 @@ def cases() -> list[Case]:
     for env_id, numbers in envs.items():
         for name, (lo, hi, lo_open, hi_open, integer) in numbers.items():
             for v in _bad_types(integer):
-                if v is None and name in ("v0", "target_slip"):
-                    continue  # None is the documented "no override"
+                if v is None and name in ("v0", "target_slip", "max_substep"):
+                    continue  # None is the documented "no override" / "the integrator's default"
                 add(
                     Case(
                         "number of the wrong type",

@@ -160,8 +160,10 @@ def test_item7_a_string_for_a_number_is_named(name):
 
 
 def test_item8_max_substep_has_a_lower_bound():
+    with pytest.raises(ValueError, match=r"max_substep must be in \[0.0001, 0.004\] s"):
+        gym.make("TruckRollover-v0", max_substep=1e-8)  # the default integrator, etdrk4
     with pytest.raises(ValueError, match=r"max_substep must be in \[0.0001, 0.001\] s"):
-        gym.make("TruckRollover-v0", max_substep=1e-8)
+        gym.make("TruckRollover-v0", integrator="rk4", max_substep=1e-8)
     env = gym.make("TruckRollover-v0", max_substep=1e-4)
     assert env.unwrapped._nsub == 200
 

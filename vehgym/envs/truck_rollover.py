@@ -258,7 +258,8 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         brake_torque_max: float = 20000.0,
         rollover_lift_time: float = 0.5,
         max_lateral_error: float = 30.0,
-        max_substep: float = 1e-3,
+        max_substep: float | None = None,
+        integrator: str = "etdrk4",
         **unknown: Any,
     ) -> None:
         reject_unknown_kwargs(ENV_ID, unknown, _VALID_KWARGS)
@@ -288,9 +289,16 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         max_lateral_error = check_number(
             ENV_ID, "max_lateral_error", max_lateral_error, 0.0, 100.0, unit="m", low_open=True
         )
-        # 1 ms is the sub-step proved against Radau (tests/test_truck_physics.py); RK4 on the
-        # wheel-spin modes needs <= 1 ms, and below 0.1 ms a step only costs time (10x at 0.1 ms).
-        max_substep = check_number(ENV_ID, "max_substep", max_substep, 1e-4, 1e-3, unit="s")
+        # The integrator's default sub-step is the one proved against Radau
+        # (tests/test_truck_integration.py): 2 ms for ETDRK4-B, 1 ms for RK4, whose wheel-spin
+        # modes need <= 1 ms; below 0.1 ms a step only costs time (10x at 0.1 ms).
+        check_choice(ENV_ID, "integrator", integrator, sorted(tm.INTEGRATORS))
+        method, default_substep, largest_substep = tm.INTEGRATORS[integrator]
+        if max_substep is None:
+            max_substep = default_substep
+        max_substep = check_number(
+            ENV_ID, "max_substep", max_substep, 1e-4, largest_substep, unit="s"
+        )
         noise_std = _sensor_noise_std(sensor_noise)
         if isinstance(scenario, str):
             check_choice(ENV_ID, "scenario", scenario, sorted(SCENARIOS))
@@ -328,7 +336,10 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
         self.max_lateral_error = float(max_lateral_error)
         self.preview_points = preview_points
         self.preview_stride = max(1, int(round(preview_horizon / preview_points / self.dt)))
-        self.model = tm.TruckModel(nominal=base_nominal, true=base_true, max_substep=max_substep)
+        self.integrator = integrator
+        self.model = tm.TruckModel(
+            nominal=base_nominal, true=base_true, max_substep=max_substep, integrator=integrator
+        )
         self._nsub = max(1, int(math.ceil(self.dt / max_substep - 1e-9)))
         self._h = self.dt / self._nsub
 
@@ -366,6 +377,7 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
             obs_high=high,
             nominal=np.array([nom.mu, nom.g, nom.v_min]),
             weights=self.cost.as_vector(),
+            method=method,
         )
 
     # ------------------------------------------------------------------ helpers
@@ -579,6 +591,7 @@ _VALID_KWARGS = (
     "rollover_lift_time",
     "max_lateral_error",
     "max_substep",
+    "integrator",
 )
 
 
@@ -605,6 +618,7 @@ def fuzz_kwargs(rng: np.random.Generator) -> dict[str, Any]:
         "rollover_lift_time": float(rng.uniform(0.0, 15.0)),
         "max_lateral_error": float(rng.uniform(1.0, 100.0)),
         "max_substep": float(10 ** rng.uniform(-4, -3)),
+        "integrator": str(rng.choice(["rk4", "etdrk4"])),
     }
     if rng.uniform() < 0.5:
         kw["scenario"] = "random"

@@ -19,6 +19,7 @@ side-lift time ``LIFT`` and the clipped-action count ``CLIPPED``.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from functools import cached_property
 
 import numba
 import numpy as np
@@ -74,7 +75,7 @@ class TruckStepConfig:
     """What the step needs from the env's configuration (SI units)."""
 
     dt: float
-    h: float  # RK4 sub-step, s
+    h: float  # integrator sub-step, s
     n_sub: int
     delta_r_max: float  # rad
     brake_torque_max: float  # N m
@@ -86,8 +87,9 @@ class TruckStepConfig:
     obs_high: np.ndarray
     nominal: np.ndarray  # [mu, g, v_min] of the nominal parameters (the observed yaw limit)
     weights: np.ndarray  # TruckCostWeights.as_vector() (truck_cost.COST_FIELDS order)
+    method: int = 0  # plant integrator, vehgym.models.truck.INTEGRATORS code (0: RK4)
 
-    @property
+    @cached_property
     def scalars(self) -> np.ndarray:
         return np.array(
             [
@@ -309,6 +311,7 @@ def _step_rows(
     CLIPPED,
     c,
     n_sub,
+    method,
     w,
     nominal,
     stride,
@@ -339,7 +342,7 @@ def _step_rows(
         du0, du1, du2 = u0 - U[r, 0], u1 - U[r, 1], u2 - U[r, 2]
         U[r, 0], U[r, 1], U[r, 2] = u0, u1, u2
         CLIPPED[r] += n_clipped
-        tm._rk4_inplace(X[r], U[r], D[r, K[r]], P[r], h, n_sub)
+        tm._integrate(X[r], U[r], D[r, K[r]], P[r], h, n_sub, method)
         K[r] += 1
         k = K[r]
         PREV[r, 0], PREV[r, 1], PREV[r, 2] = a[0], b1, b2
@@ -429,6 +432,7 @@ def step_rows(
         s.CLIPPED,
         cfg.scalars,
         cfg.n_sub,
+        cfg.method,
         cfg.weights,
         cfg.nominal,
         cfg.preview_stride,

@@ -53,7 +53,6 @@ import numba
 import numpy as np
 
 from .jacobian import central_jacobians
-from .tires import combined_forces
 from .truck_params import PACKED_ORDER, TruckParams
 
 __all__ = [
@@ -64,6 +63,8 @@ __all__ = [
     "N_STATES",
     "deriv_batch",
     "rk4_batch",
+    "integrate_batch",
+    "INTEGRATORS",
     "aux_batch",
     "wind_force_moment",
     "initial_state",
@@ -134,21 +135,55 @@ P_BYF, P_BYR, P_BX = _I["B_yf"], _I["B_yr"], _I["B_x"]
 P_FZ0F, P_FZ0R, P_MU1, P_MUT = _I["Fz0_f"], _I["Fz0_r"], _I["mu1"], _I["m_u_total"]
 
 
+@numba.njit(cache=True, inline="always")
+def _mf_shape(x, B, C, E):
+    """sin(C atan(B x − E (B x − atan(B x)))): the Magic Formula without its peak D (spec §2.5).
+
+    Same arithmetic as :func:`vehgym.models.tires.magic_formula` (bit for bit), with the inner
+    atan skipped when E = 0 (the default tire), where it drops out."""
+    bx = B * x
+    if E == 0.0:
+        return math.sin(C * math.atan(bx))
+    return math.sin(C * math.atan(bx - E * (bx - math.atan(bx))))
+
+
+@numba.njit(cache=True, inline="always")
+def _mf_shape_and_slope(x, B, C, E):
+    """(:func:`_mf_shape`, its derivative in x): the wheel-spin Jacobian of the exponential
+    integrator."""
+    bx = B * x
+    if E == 0.0:
+        t = C * math.atan(bx)
+        return math.sin(t), math.cos(t) * C * B / (1.0 + bx * bx)
+    arg = bx - E * (bx - math.atan(bx))
+    darg = B * (1.0 - E + E / (1.0 + bx * bx))
+    t = C * math.atan(arg)
+    return math.sin(t), math.cos(t) * C * darg / (1.0 + arg * arg)
+
+
 @numba.njit(cache=True)
-def _tire_set(p, ltr, alpha_f, alpha_r, aux):
+def _tire_set(p, ltr, sy_f, sy_r, aux):
     """Loads for a given LTR and the four tire forces, written into aux (Fz, Fx, Fy slots);
-    the slip ratios are read from aux[12:16]."""
+    the slip ratios are read from aux[12:16].  ``sy_f``, ``sy_r``: lateral Magic-Formula shape
+    per axle (:func:`_mf_shape` of the axle's slip angle; B is load-independent, so both wheels
+    of an axle share it and the lateral force is D times it, spec §2.5).  Friction ellipse as
+    :func:`vehgym.models.tires.combined_forces` (A8), bit for bit."""
     mu = p[P_MU]
     for i in range(4):
         fz0 = p[P_FZ0F] if i < 2 else p[P_FZ0R]
         side = -1.0 if i % 2 == 0 else 1.0  # left wheels unload when LTR > 0
         fz = fz0 * (1.0 + side * ltr)
         fz = fz if fz > 0.0 else 0.0
-        alpha = alpha_f if i < 2 else alpha_r
-        By = p[P_BYF] if i < 2 else p[P_BYR]
-        fx, fy = combined_forces(
-            aux[12 + i], alpha, fz, mu, p[P_BX], p[P_CX], p[P_EX], By, p[P_CY], p[P_EY]
-        )
+        fx = 0.0
+        fy = 0.0
+        if fz > 0.0:
+            D = mu * fz
+            fx = D * _mf_shape(aux[12 + i], p[P_BX], p[P_CX], p[P_EX])
+            fy = D * (sy_f if i < 2 else sy_r)
+            rr = math.sqrt((fx / D) ** 2 + (fy / D) ** 2)
+            if rr > 1.0:
+                fx = fx / rr
+                fy = fy / rr
         aux[i] = fz
         aux[4 + i] = fx
         aux[8 + i] = fy
@@ -157,6 +192,14 @@ def _tire_set(p, ltr, alpha_f, alpha_r, aux):
 @numba.njit(cache=True)
 def _deriv(x, u, d, p, dx, aux):
     """Right-hand side ẋ = f(x, u, d; p) for one truck; fills ``dx`` (12) and ``aux`` (N_AUX)."""
+    _deriv_core(x, u, d, p, dx, aux, dx, False)
+
+
+@numba.njit(cache=True)
+def _deriv_core(x, u, d, p, dx, aux, jac, want_jac):
+    """:func:`_deriv`; with ``want_jac`` also ``jac[i]`` = ∂ω̇_i/∂ω_i (1/s) of the four wheels,
+    the stiff diagonal the exponential integrator takes as its linear part (it only steers
+    the integrator's stability and stiff accuracy: the scheme is 4th order for any choice)."""
     vx, vy, psi, r, phi, pr = x[0], x[1], x[4], x[5], x[6], x[7]
     m, ms, h, hu = p[P_M], p[P_MS], p[P_H], p[P_HU]
     lf, lr, tw = p[P_LF], p[P_LR], p[P_TW]
@@ -175,6 +218,8 @@ def _deriv(x, u, d, p, dx, aux):
     Fz = aux[0:4]
     Fx = aux[4:8]
     Fy = aux[8:12]
+    sy_f = _mf_shape(alpha_f, p[P_BYF], p[P_CY], p[P_EY])
+    sy_r = _mf_shape(alpha_r, p[P_BYR], p[P_CY], p[P_EY])
     mass_ltr = ms if p[P_LTRMS] > 0.5 else p[P_MUT]  # spec §8 A4
     mgt = m * g * tw
     ltr_susp = 2.0 * (b * pr + k * phi) / mgt
@@ -183,19 +228,12 @@ def _deriv(x, u, d, p, dx, aux):
     # static loads are exact until a wheel lifts or braking engages the friction ellipse.
     if p[P_EY] == 0.0:
         mu = p[P_MU]
-        sfy1 = (
-            2.0
-            * mu
-            * (
-                p[P_FZ0F] * math.sin(p[P_CY] * math.atan(p[P_BYF] * alpha_f))
-                + p[P_FZ0R] * math.sin(p[P_CY] * math.atan(p[P_BYR] * alpha_r))
-            )
-        )
+        sfy1 = 2.0 * mu * (p[P_FZ0F] * sy_f + p[P_FZ0R] * sy_r)
     else:  # a curved tire (E != 0): evaluate the forces at the suspension-only load split
-        _tire_set(p, ltr_susp, alpha_f, alpha_r, aux)
+        _tire_set(p, ltr_susp, sy_f, sy_r, aux)
         sfy1 = Fy[0] + Fy[1] + Fy[2] + Fy[3]
     ltr_load = ltr_susp + 2.0 * hu * (mass_ltr / m) * (sfy1 + Fw) / mgt
-    _tire_set(p, ltr_load, alpha_f, alpha_r, aux)
+    _tire_set(p, ltr_load, sy_f, sy_r, aux)
 
     sfx = Fx[0] + Fx[1] + Fx[2] + Fx[3]
     sfy = Fy[0] + Fy[1] + Fy[2] + Fy[3]
@@ -248,7 +286,28 @@ def _deriv(x, u, d, p, dx, aux):
         w = x[8 + i]
         tb = u[1] if i == 2 else (u[2] if i == 3 else 0.0)
         td = t_drive_rear if i >= 2 else 0.0
-        dx[8 + i] = (-rw * Fx[i] - tb * math.tanh(w / eps) - bw * w + td) / jw
+        th = math.tanh(w / eps) if tb != 0.0 else 0.0  # the front wheels have no brake
+        dx[8 + i] = (-rw * Fx[i] - tb * th - bw * w + td) / jw
+        if want_jac:
+            dfx = 0.0
+            fz = Fz[i]
+            if fz > 0.0:
+                D = p[P_MU] * fz
+                sx, dsx = _mf_shape_and_slope(aux[12 + i], p[P_BX], p[P_CX], p[P_EX])
+                dfx = D * dsx
+                fx0 = D * sx
+                fy0 = D * (sy_f if i < 2 else sy_r)
+                rr2 = (fx0 / D) ** 2 + (fy0 / D) ** 2
+                if rr2 > 1.0:  # on the friction ellipse: F_x = F_x0 / r
+                    dfx *= (fy0 / D) ** 2 / (rr2 * math.sqrt(rr2))
+                vw = rw * w
+                avw = abs(vw)
+                if avw > abs(vx) and avw > vmin:  # kappa = (vw - vx) / |vw|
+                    dk = rw * vx / (vw * avw)
+                else:
+                    dk = rw / max(abs(vx), vmin)
+                dfx *= dk
+            jac[i] = (-rw * dfx - tb * (1.0 - th * th) / eps - bw) / jw
 
     a_y = vy_dot + vx * r
     aux[16] = alpha_f
@@ -265,7 +324,7 @@ def _deriv(x, u, d, p, dx, aux):
 
 @numba.njit(cache=True)
 def _rk4_inplace(x, u, d, p, h, n):
-    """Advance one truck state ``x`` by ``n`` RK4 steps of ``h`` seconds (inputs held)."""
+    """Advance one truck state ``x`` by ``n`` classical RK4 steps of ``h`` seconds (inputs held)."""
     nx = x.shape[0]
     k1 = np.empty(nx)
     k2 = np.empty(nx)
@@ -274,24 +333,189 @@ def _rk4_inplace(x, u, d, p, h, n):
     xt = np.empty(nx)
     aux = np.empty(N_AUX)
     for _ in range(n):
-        _deriv(x, u, d, p, k1, aux)
+        _deriv_core(x, u, d, p, k1, aux, k1, False)
         for j in range(nx):
             xt[j] = x[j] + 0.5 * h * k1[j]
-        _deriv(xt, u, d, p, k2, aux)
+        _deriv_core(xt, u, d, p, k2, aux, k2, False)
         for j in range(nx):
             xt[j] = x[j] + 0.5 * h * k2[j]
-        _deriv(xt, u, d, p, k3, aux)
+        _deriv_core(xt, u, d, p, k3, aux, k3, False)
         for j in range(nx):
             xt[j] = x[j] + h * k3[j]
-        _deriv(xt, u, d, p, k4, aux)
+        _deriv_core(xt, u, d, p, k4, aux, k4, False)
         for j in range(nx):
             x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@numba.njit(cache=True, inline="always")
+def _phi123(z):
+    """e^z and φ_1, φ_2, φ_3 (φ_k(z) = Σ_j z^j / (j + k)!) of a scalar z, without cancellation."""
+    ez = math.exp(z)
+    if abs(z) < 0.25:  # Taylor: the truncation error is below 1e-16 relative
+        p1 = 0.0
+        p2 = 0.0
+        p3 = 0.0
+        zj = 1.0
+        f1, f2, f3 = 1.0, 0.5, 1.0 / 6.0
+        for j in range(11):
+            p1 += zj * f1
+            p2 += zj * f2
+            p3 += zj * f3
+            zj *= z
+            f1 /= j + 2
+            f2 /= j + 3
+            f3 /= j + 4
+        return ez, p1, p2, p3
+    p1 = (ez - 1.0) / z
+    p2 = (p1 - 1.0) / z
+    p3 = (p2 - 0.5) / z
+    return ez, p1, p2, p3
+
+
+@numba.njit(cache=True)
+def _etd4_step(x, u, d, p, h, f0, lam, f1, f2, f3, xt, aux, c, w2, w3, w4):
+    """One step of ``h`` s of Krogstad's exponential Runge–Kutta method ETDRK4-B, in place.
+
+    ẋ = L x + N(x) with L = diag(0 (body), λ_i (wheels)), λ_i = ∂ω̇_i/∂ω_i at the step's start
+    (``lam``, with ``f0`` = f(x) from :func:`_deriv_core`) and N = f − L x.  The wheel rows take
+    the exponential stages (φ-functions of hλ, exact for the linear part, so the 1–2 ms wheel
+    modes set no stability limit); the body rows have L = 0, where the method is classical
+    RK4.  Classical order 4 for any L; Krogstad's coefficients keep stiff order 3 (Hochbruck &
+    Ostermann, Acta Numerica 19, 2010, §2.3), which the quasi-static wheel needs.  ``f1``..``w4``
+    are scratch arrays.
+    """
+    for i in range(4):
+        z = lam[i] * h
+        e1, p1, p2, p3 = _phi123(z)
+        e2, q1, q2, _q3 = _phi123(0.5 * z)
+        c[i, 0], c[i, 1], c[i, 2], c[i, 3], c[i, 4] = e1, e2, p1, p2, p3
+        c[i, 5], c[i, 6] = q1, q2
+    # stage 2 (c = 1/2)
+    for j in range(8):
+        xt[j] = x[j] + 0.5 * h * f0[j]
+    for i in range(4):
+        j = 8 + i
+        n0 = f0[j] - lam[i] * x[j]
+        w2[i] = c[i, 1] * x[j] + 0.5 * h * c[i, 5] * n0
+        xt[j] = w2[i]
+    _deriv_core(xt, u, d, p, f1, aux, f1, False)
+    # stage 3 (c = 1/2)
+    for j in range(8):
+        xt[j] = x[j] + 0.5 * h * f1[j]
+    for i in range(4):
+        j = 8 + i
+        n0 = f0[j] - lam[i] * x[j]
+        n1 = f1[j] - lam[i] * w2[i]
+        w3[i] = c[i, 1] * x[j] + h * ((0.5 * c[i, 5] - c[i, 6]) * n0 + c[i, 6] * n1)
+        xt[j] = w3[i]
+    _deriv_core(xt, u, d, p, f2, aux, f2, False)
+    # stage 4 (c = 1)
+    for j in range(8):
+        xt[j] = x[j] + h * f2[j]
+    for i in range(4):
+        j = 8 + i
+        n0 = f0[j] - lam[i] * x[j]
+        n2 = f2[j] - lam[i] * w3[i]
+        w4[i] = c[i, 0] * x[j] + h * ((c[i, 2] - 2.0 * c[i, 3]) * n0 + 2.0 * c[i, 3] * n2)
+        xt[j] = w4[i]
+    _deriv_core(xt, u, d, p, f3, aux, f3, False)
+    for j in range(8):
+        x[j] += h / 6.0 * (f0[j] + 2.0 * f1[j] + 2.0 * f2[j] + f3[j])
+    for i in range(4):
+        j = 8 + i
+        n0 = f0[j] - lam[i] * x[j]
+        n1 = f1[j] - lam[i] * w2[i]
+        n2 = f2[j] - lam[i] * w3[i]
+        n3 = f3[j] - lam[i] * w4[i]
+        p1, p2, p3 = c[i, 2], c[i, 3], c[i, 4]
+        x[j] = c[i, 0] * x[j] + h * (
+            (p1 - 3.0 * p2 + 4.0 * p3) * n0
+            + (2.0 * p2 - 4.0 * p3) * (n1 + n2)
+            + (4.0 * p3 - p2) * n3
+        )
+
+
+#: Step control of "etdrk4": a sub-step is redone as two halves when a wheel's Jacobian
+#: λ_i = ∂ω̇_i/∂ω_i changes across it by more than ETD_TAU / h (the exponential stages are exact
+#: for a frozen linear part, so its change within the step is what the method gets wrong:
+#: a wheel locking or spinning back up after a brake release), down to ETD_H_MIN seconds.
+#: Tuned on the accuracy cases of tests/test_truck_integration.py (benchmarks/
+#: bench_truck_integrators.py): τ = 0.15 keeps 2.5x margin on the 1e-3 bound.
+ETD_TAU = 0.15
+ETD_H_MIN = 2.5e-4
+
+
+@numba.njit(cache=True)
+def _etd4_inplace(x, u, d, p, h, n):
+    """Advance ``x`` over ``n * h`` seconds (inputs held) by ETDRK4-B (:func:`_etd4_step`)
+    sub-steps of at most ``h``, halved where the wheel Jacobian moves (:data:`ETD_TAU`).
+
+    The step control is a pure function of the state and inputs, so a batch row and a single
+    env with the same state take the same sub-steps.  The derivative at an accepted sub-step's
+    end (needed for the check) is the next sub-step's first stage: 4 evaluations per sub-step.
+    """
+    nx = x.shape[0]
+    buf = np.empty((7, nx))  # one allocation for the scratch vectors
+    f0, fe, f1, f2, f3, xt, xs = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6]
+    aux = np.empty(N_AUX)
+    wb = np.empty((5, 4))
+    lam, lam_e, w2, w3, w4 = wb[0], wb[1], wb[2], wb[3], wb[4]
+    c = np.empty((4, 7))
+    T = n * h
+    _deriv_core(x, u, d, p, f0, aux, lam, True)
+    t = 0.0
+    hk = h
+    while t < T * (1.0 - 1e-12):
+        hk = min(hk, T - t)
+        for j in range(nx):
+            xs[j] = x[j]
+        _etd4_step(x, u, d, p, hk, f0, lam, f1, f2, f3, xt, aux, c, w2, w3, w4)
+        _deriv_core(x, u, d, p, fe, aux, lam_e, True)
+        moved = 0.0
+        for i in range(4):
+            moved = max(moved, abs(lam_e[i] - lam[i]) * hk)
+        if moved > ETD_TAU and hk > ETD_H_MIN * (1.0 + 1e-9):
+            for j in range(nx):
+                x[j] = xs[j]
+            hk = max(0.5 * hk, ETD_H_MIN)
+            continue
+        t += hk
+        for j in range(nx):
+            f0[j] = fe[j]
+        for i in range(4):
+            lam[i] = lam_e[i]
+        hk = min(2.0 * hk, h)
+
+
+#: Integrators of the truck plant: name -> (kernel code, default and largest sub-step in s).
+#: "rk4" is classical RK4 (the reference; unstable above ~1 ms on the wheel modes);
+#: "etdrk4" the exponential ETDRK4-B with Jacobian-change step control (:func:`_etd4_inplace`),
+#: proved against Radau at a 4 ms base sub-step (tests/test_truck_integration.py).
+INTEGRATORS: dict[str, tuple[int, float, float]] = {
+    "rk4": (0, 1e-3, 1e-3),
+    "etdrk4": (1, 4e-3, 4e-3),
+}
+
+
+@numba.njit(cache=True)
+def _integrate(x, u, d, p, h, n, method):
+    """``n`` sub-steps of ``h`` s with the integrator ``method`` (INTEGRATORS code)."""
+    if method == 1:
+        _etd4_inplace(x, u, d, p, h, n)
+    else:
+        _rk4_inplace(x, u, d, p, h, n)
 
 
 @numba.njit(cache=True)
 def _rk4_batch(X, U, D, P, h, n):
     for i in range(X.shape[0]):
         _rk4_inplace(X[i], U[i], D[i], P[i if P.shape[0] > 1 else 0], h, n)
+
+
+@numba.njit(cache=True)
+def _integrate_batch(X, U, D, P, h, n, method):
+    for i in range(X.shape[0]):
+        _integrate(X[i], U[i], D[i], P[i if P.shape[0] > 1 else 0], h, n, method)
 
 
 @numba.njit(cache=True)
@@ -343,6 +567,22 @@ def rk4_batch(X, U, D, P, dt: float, max_substep: float = 1e-3) -> np.ndarray:
     return X
 
 
+def integrate_batch(
+    X, U, D, P, dt: float, integrator: str = "etdrk4", max_substep: float | None = None
+) -> np.ndarray:
+    """Integrate a batch over ``dt`` seconds with inputs held (ZOH) by ``integrator`` (a key of
+    :data:`INTEGRATORS`) in ceil(dt / max_substep) equal sub-steps (default: the integrator's
+    proved sub-step); returns the new states, ``X`` is not modified."""
+    code, default, _largest = INTEGRATORS[integrator]
+    h_max = default if max_substep is None else max_substep
+    X = _as_batch(X, N_STATES, "x").copy()
+    n = max(1, int(math.ceil(dt / h_max - 1e-9)))
+    _integrate_batch(
+        X, _as_batch(U, 3, "u"), _as_batch(D, 4, "d"), _params_batch(P), dt / n, n, code
+    )
+    return X
+
+
 def wind_force_moment(v_wind: float | np.ndarray, params: TruckParams) -> tuple[Any, Any]:
     """Side-wind force (N) and yaw moment (N m) for wind speed ``v_wind`` (m/s), toward +y.
 
@@ -370,6 +610,7 @@ class TruckModel:
     nominal: TruckParams = field(default_factory=TruckParams)
     true: TruckParams | None = None
     max_substep: float = 1e-3
+    integrator: str = "rk4"
 
     state_names: tuple[str, ...] = STATE_NAMES
     input_names: tuple[str, ...] = INPUT_NAMES
@@ -378,6 +619,10 @@ class TruckModel:
     def __post_init__(self) -> None:
         if self.true is None:
             self.true = self.nominal
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(
+                f"integrator must be one of {sorted(INTEGRATORS)}, got {self.integrator!r}"
+            )
         if not 0 < self.max_substep <= 0.01:
             raise ValueError(f"max_substep must be in (0, 0.01] s, got {self.max_substep}")
         self._p_true = self.true.to_array()[None, :]
@@ -395,7 +640,8 @@ class TruckModel:
 
     def step(self, x, u, d, dt: float) -> np.ndarray:
         """One zero-order-hold interval of the true plant."""
-        return rk4_batch(x, u, d, self._p_true, dt, self.max_substep).reshape(np.shape(x))
+        X = integrate_batch(x, u, d, self._p_true, dt, self.integrator, self.max_substep)
+        return X.reshape(np.shape(x))
 
     def aux(self, x, u, d) -> dict[str, float]:
         """Named auxiliary outputs of the true plant at one state."""

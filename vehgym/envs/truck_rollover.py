@@ -494,9 +494,16 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
                 f"{ENV_ID}: the episode has ended (terminated or truncated at the scenario's end, "
                 f"t = {self.time:.2f} s); call reset()"
             )
-        check_action(ENV_ID, action, (3,))  # shape and finiteness; the kernel clips and counts
+        # Shape here; finiteness, clipping and counting in the kernel (check_action's messages).
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            a = None
+        if a is None or a.shape != (3,):
+            check_action(ENV_ID, action, (3,))  # raises, naming the problem
+            raise AssertionError("unreachable")  # pragma: no cover
         obs, info, reward, term, trunc = step_rows(
-            self._rows, np.asarray(action, dtype=np.float64)[None, :], _ROW0, self._step_cfg, ENV_ID
+            self._rows, a[None, :], _ROW0, self._step_cfg, ENV_ID
         )
         terminated, truncated = bool(term[0]), bool(trunc[0])
         # The env ends the episode at the scenario's end itself (it has precomputed the signals

@@ -27,6 +27,7 @@ import numpy as np
 from ..models import truck as tm
 from ..models.truck_params import N_PARAMS
 from ._batch import non_finite_error, step_buffers
+from ._validation import check_action
 from .truck_cost import stage_cost_kernel
 
 __all__ = ["INFO_KEYS", "TruckRows", "TruckStepConfig", "observe_rows", "step_rows"]
@@ -325,6 +326,11 @@ def _step_rows(
     TRUNC,
 ):
     dt, h, dr_max, tb_max, lift_limit, max_lat = c[0], c[1], c[2], c[3], c[4], c[5]
+    # NaN/inf actions are refused before any row moves (the caller raises, naming the entries).
+    for j in range(rows.shape[0]):
+        for q in range(3):
+            if not np.isfinite(A[j, q]):
+                return -2 - j
     dx = np.empty(X.shape[1])
     extras = np.zeros(6)
     for j in range(rows.shape[0]):
@@ -411,8 +417,9 @@ def observe_rows(
 def step_rows(
     s: TruckRows, actions: np.ndarray, rows: np.ndarray, cfg: TruckStepConfig, env_id: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """One control step of ``rows`` with finite normalized ``actions`` (len(rows), 3):
-    (observations, info columns, rewards, terminated, truncated)."""
+    """One control step of ``rows`` with normalized ``actions`` (len(rows), 3): (observations,
+    info columns, rewards, terminated, truncated).  A NaN/inf action raises ``ValueError``
+    before any row is stepped; out-of-range entries are clipped and counted."""
     obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), N_INFO)
     bad = _step_rows(
         rows,
@@ -448,4 +455,6 @@ def step_rows(
     if bad >= 0:
         r = int(rows[bad])
         raise non_finite_error(env_id, r, len(s.K), s.K[r] * cfg.dt, s.X[r])
+    if bad <= -2:  # a non-finite action (no row was stepped): check_action's message
+        check_action(env_id, actions[-2 - bad], (3,))
     return obs, info, rew, term, trunc

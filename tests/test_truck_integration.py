@@ -8,10 +8,11 @@ over the episode (at least 1).
   paper, 1.7e-11 benign, 2.7e-5 benign with hard switching brakes; measured 2026-12-14), so an
   integrator that is merely first- or second-order accurate (e.g. wrong RK4 weights: ~1e-4)
   fails.
-* ``integrator="etdrk4"`` (the default: exponential ETDRK4-B, 4 ms base sub-step, halved where a
+* ``integrator="etdrk4"`` (the default: exponential ETDRK4-B, 4 ms base sub-step, shortened where a
   wheel's Jacobian moves): the issue's bound 1e-3 on the three cases and on 20 random-action
-  episodes (measured 2026-12-15: 9.0e-6 paper, 3.0e-8 benign, 5.1e-5 benign with brakes,
-  3.9e-4 the worst random episode; the same episodes give RK4 3.2e-4).
+  episodes of 2 s (measured 2026-12-15: 9.0e-6 paper, 3.0e-8 benign, 4.8e-5 benign with
+  brakes, 2.6e-4 the worst random episode, where RK4 has 3.2e-4; run to their end the same
+  episodes give 3.7e-4 and 6.1e-4: benchmarks/bench_truck_integrators.py).
 """
 
 import gymnasium as gym

@@ -10,7 +10,9 @@ of one side (load transfer ratio |LTR| < 1, the rollover threshold) and keep yaw
 
 The plant is the 12-state nonlinear yaw-roll double-track model of spec §2 (Magic-Formula tires
 with friction ellipse, four wheel-spin states, lateral load transfer with wheel lift), integrated
-with compiled RK4 at 1 ms sub-steps (proved against Radau in the tests).  The parameter set is
+by a compiled exponential Runge–Kutta method (ETDRK4-B: the stiff 1–2 ms wheel-spin modes
+exactly, the body as RK4, 4 ms sub-steps shortened where a wheel locks or spins up; within 1e-3 of
+Radau in the tests, ``integrator="rk4"`` selects classical RK4 at 1 ms).  The parameter set is
 the spec's §5.3 **placeholder vehicle** (the paper's Table 1 is lost; see
 :mod:`vehgym.models.truck_params`).
 
@@ -96,7 +98,7 @@ never cheaper than continuing.  Safety and performance numbers are reported sepa
 ``gym.make("TruckRollover-v0", scenario="paper", dt=0.02, params=None, nominal_params=None,
 param_randomization=0.0, sensor_noise=0.0, cost=None, preview_horizon=1.5, preview_points=5,
 delta_r_max_deg=15.0, brake_torque_max=20000.0, rollover_lift_time=0.5,
-max_lateral_error=30.0, max_substep=1e-3, render_mode=None)``
+max_lateral_error=30.0, max_substep=None, integrator="etdrk4", render_mode=None)``
 
 * ``scenario``: ``"paper"``, ``"benign"``, ``"dbc"`` (paper manoeuvre at μ = 0.35; pass
   ``nominal_params={"mu": 0.35}`` so controllers know the road), ``"random"`` (redrawn at every
@@ -108,10 +110,21 @@ max_lateral_error=30.0, max_substep=1e-3, render_mode=None)``
 * ``sensor_noise``: a scale in [0, 10] of :data:`SENSOR_NOISE_STD` or a dict of per-channel σ
   (see "Sensor noise" above).
 * ``cost``: :class:`~vehgym.envs.truck_cost.TruckCostWeights` or a dict of overrides.
+* ``integrator``: the plant's integrator (:data:`vehgym.models.truck.INTEGRATORS`).
+  ``"etdrk4"`` (default): Krogstad's exponential RK4 (ETDRK4-B) with the wheel-spin Jacobian
+  diagonal as its linear part, 4 ms base sub-step, a sub-step shortened (down to 0.25 ms) where a
+  wheel's Jacobian moves by more than 0.15 / h across it; max relative state error vs Radau
+  9e-6 on the paper case and 3.7e-4 on the worst of 20 random-action episodes (bound 1e-3).
+  ``"rk4"``: classical RK4 at 1 ms (2.3e-7 on the paper case; the cross-check), about 2x slower.
+* ``max_substep``: the largest integration sub-step in s; ``None`` (default): the integrator's
+  proved one (4 ms ``etdrk4``, 1 ms ``rk4``); allowed [1e-4, 4e-3] (``etdrk4``) or [1e-4, 1e-3]
+  (``rk4``: unstable on the wheel modes above ~1 ms).
 
 ## Version history
 
-* v0: first release.
+* v0: first release.  Integration default changed from RK4 at 1 ms to ``integrator="etdrk4"``
+  (issue 11): trajectories differ from the RK4 ones by at most ~4e-4 of a state's range (the
+  integration error of either); ``integrator="rk4"`` reproduces the earlier plant bit for bit.
 """
 
 from __future__ import annotations

@@ -294,6 +294,107 @@ def _observe_rows(
 
 
 @numba.njit(cache=True)
+def _step_row(
+    j,
+    r,
+    A,
+    X,
+    U,
+    AUX,
+    P,
+    D,
+    YREF,
+    DF,
+    K,
+    MAX_STEPS,
+    TRUNC_STEPS,
+    PREV,
+    LIFT,
+    CLIPPED,
+    c,
+    n_sub,
+    method,
+    w,
+    nominal,
+    stride,
+    points,
+    low,
+    high,
+    OBS,
+    INFO,
+    REW,
+    TERM,
+    TRUNC,
+    dx,
+    extras,
+):
+    """One control step of row ``r`` with action ``A[j]`` into output row ``j``; returns True
+    if the plant state became non-finite.  ``dx``, ``extras``: scratch (12,) and (6,)."""
+    dt, h, dr_max, tb_max, lift_limit, max_lat = c[0], c[1], c[2], c[3], c[4], c[5]
+    n_clipped = 0
+    a = np.empty(3)
+    for q in range(3):
+        v = min(max(A[j, q], -1.0), 1.0)
+        if v != A[j, q]:
+            n_clipped += 1
+        a[q] = v
+    b1 = max(a[1], 0.0)
+    b2 = max(a[2], 0.0)
+    u0, u1, u2 = a[0] * dr_max, b1 * tb_max, b2 * tb_max
+    du0, du1, du2 = u0 - U[r, 0], u1 - U[r, 1], u2 - U[r, 2]
+    U[r, 0], U[r, 1], U[r, 2] = u0, u1, u2
+    CLIPPED[r] += n_clipped
+    tm._integrate(X[r], U[r], D[r, K[r]], P[r], h, n_sub, method)
+    K[r] += 1
+    k = K[r]
+    PREV[r, 0], PREV[r, 1], PREV[r, 2] = a[0], b1, b2
+    for q in range(X.shape[1]):
+        if not np.isfinite(X[r, q]):
+            return True  # the caller raises, naming the sub-env
+    tm._deriv(X[r], U[r], D[r, k], P[r], dx, AUX[r])
+    extras[5] = _observe(r, j, X, AUX, YREF, DF, K, PREV, nominal, stride, points, low, high, OBS)
+    ltr = AUX[r, _LTR_DYN]
+    lat_err = X[r, 3] - YREF[r, k]
+    r_w = P[r, _P_RW]
+    cost = stage_cost_kernel(w, lat_err, ltr, du0, du1 / r_w, du2 / r_w, u1 / r_w, u2 / r_w)
+    side = (AUX[r, 0] <= 0 and AUX[r, 2] <= 0) or (AUX[r, 1] <= 0 and AUX[r, 3] <= 0)
+    LIFT[r] = LIFT[r] + dt if side else 0.0
+    reward = -min(cost / w[7], w[8]) - w[9] * (1.0 if side else 0.0)
+    rollover = side and LIFT[r] >= lift_limit - 1e-9
+    departure = abs(lat_err) > max_lat
+    stalled = X[r, 0] < 2.0
+    terminated = rollover or departure or stalled
+    if terminated:
+        reward -= (w[8] + w[9]) * max(MAX_STEPS[r] - k, 0)  # TruckCostWeights.max_step_penalty
+    REW[j] = reward
+    TERM[j] = terminated
+    TRUNC[j] = (not terminated) and k >= TRUNC_STEPS[r]
+    extras[0] = cost
+    extras[1] = 1.0 if rollover else 0.0
+    extras[2] = 1.0 if departure else 0.0
+    extras[3] = 1.0 if stalled else 0.0
+    extras[4] = n_clipped
+    _describe(r, j, X, U, AUX, P, YREF, DF, K, LIFT, CLIPPED, dt, extras, INFO)
+    return False
+
+
+#: Rows from which the vector env steps its sub-envs on all cores (numba ``prange``); below
+#: it the thread start costs more than it saves.  Both paths run :func:`_step_row` per row, so
+#: their results are bit-identical (tests/test_vector_envs.py).
+PARALLEL_MIN_ROWS = 32
+
+
+@numba.njit(cache=True)
+def _first_bad_action(A):
+    """Index of the first row of ``A`` with a NaN/inf entry, or -1."""
+    for j in range(A.shape[0]):
+        for q in range(A.shape[1]):
+            if not np.isfinite(A[j, q]):
+                return j
+    return -1
+
+
+@numba.njit(cache=True)
 def _step_rows(
     rows,
     A,
@@ -325,62 +426,129 @@ def _step_rows(
     TERM,
     TRUNC,
 ):
-    dt, h, dr_max, tb_max, lift_limit, max_lat = c[0], c[1], c[2], c[3], c[4], c[5]
     # NaN/inf actions are refused before any row moves (the caller raises, naming the entries).
-    for j in range(rows.shape[0]):
-        for q in range(3):
-            if not np.isfinite(A[j, q]):
-                return -2 - j
+    bad_a = _first_bad_action(A)
+    if bad_a >= 0:
+        return -2 - bad_a
     dx = np.empty(X.shape[1])
     extras = np.zeros(6)
     for j in range(rows.shape[0]):
-        r = rows[j]
-        n_clipped = 0
-        a = np.empty(3)
-        for q in range(3):
-            v = min(max(A[j, q], -1.0), 1.0)
-            if v != A[j, q]:
-                n_clipped += 1
-            a[q] = v
-        b1 = max(a[1], 0.0)
-        b2 = max(a[2], 0.0)
-        u0, u1, u2 = a[0] * dr_max, b1 * tb_max, b2 * tb_max
-        du0, du1, du2 = u0 - U[r, 0], u1 - U[r, 1], u2 - U[r, 2]
-        U[r, 0], U[r, 1], U[r, 2] = u0, u1, u2
-        CLIPPED[r] += n_clipped
-        tm._integrate(X[r], U[r], D[r, K[r]], P[r], h, n_sub, method)
-        K[r] += 1
-        k = K[r]
-        PREV[r, 0], PREV[r, 1], PREV[r, 2] = a[0], b1, b2
-        for q in range(X.shape[1]):
-            if not np.isfinite(X[r, q]):
-                return j  # the caller raises, naming the sub-env
-        tm._deriv(X[r], U[r], D[r, k], P[r], dx, AUX[r])
-        extras[5] = _observe(
-            r, j, X, AUX, YREF, DF, K, PREV, nominal, stride, points, low, high, OBS
+        if _step_row(
+            j,
+            rows[j],
+            A,
+            X,
+            U,
+            AUX,
+            P,
+            D,
+            YREF,
+            DF,
+            K,
+            MAX_STEPS,
+            TRUNC_STEPS,
+            PREV,
+            LIFT,
+            CLIPPED,
+            c,
+            n_sub,
+            method,
+            w,
+            nominal,
+            stride,
+            points,
+            low,
+            high,
+            OBS,
+            INFO,
+            REW,
+            TERM,
+            TRUNC,
+            dx,
+            extras,
+        ):
+            return j  # the caller raises, naming the sub-env
+    return -1
+
+
+@numba.njit(cache=True, parallel=True)
+def _step_rows_parallel(
+    rows,
+    A,
+    X,
+    U,
+    AUX,
+    P,
+    D,
+    YREF,
+    DF,
+    K,
+    MAX_STEPS,
+    TRUNC_STEPS,
+    PREV,
+    LIFT,
+    CLIPPED,
+    c,
+    n_sub,
+    method,
+    w,
+    nominal,
+    stride,
+    points,
+    low,
+    high,
+    OBS,
+    INFO,
+    REW,
+    TERM,
+    TRUNC,
+):
+    """:func:`_step_rows` over the rows in parallel (``prange``; rows are independent)."""
+    bad_a = _first_bad_action(A)
+    if bad_a >= 0:
+        return -2 - bad_a
+    m = rows.shape[0]
+    bad = np.zeros(m, dtype=np.bool_)
+    for j in numba.prange(m):
+        dx = np.empty(X.shape[1])
+        extras = np.zeros(6)
+        bad[j] = _step_row(
+            j,
+            rows[j],
+            A,
+            X,
+            U,
+            AUX,
+            P,
+            D,
+            YREF,
+            DF,
+            K,
+            MAX_STEPS,
+            TRUNC_STEPS,
+            PREV,
+            LIFT,
+            CLIPPED,
+            c,
+            n_sub,
+            method,
+            w,
+            nominal,
+            stride,
+            points,
+            low,
+            high,
+            OBS,
+            INFO,
+            REW,
+            TERM,
+            TRUNC,
+            dx,
+            extras,
         )
-        ltr = AUX[r, _LTR_DYN]
-        lat_err = X[r, 3] - YREF[r, k]
-        r_w = P[r, _P_RW]
-        cost = stage_cost_kernel(w, lat_err, ltr, du0, du1 / r_w, du2 / r_w, u1 / r_w, u2 / r_w)
-        side = (AUX[r, 0] <= 0 and AUX[r, 2] <= 0) or (AUX[r, 1] <= 0 and AUX[r, 3] <= 0)
-        LIFT[r] = LIFT[r] + dt if side else 0.0
-        reward = -min(cost / w[7], w[8]) - w[9] * (1.0 if side else 0.0)
-        rollover = side and LIFT[r] >= lift_limit - 1e-9
-        departure = abs(lat_err) > max_lat
-        stalled = X[r, 0] < 2.0
-        terminated = rollover or departure or stalled
-        if terminated:
-            reward -= (w[8] + w[9]) * max(MAX_STEPS[r] - k, 0)  # TruckCostWeights.max_step_penalty
-        REW[j] = reward
-        TERM[j] = terminated
-        TRUNC[j] = (not terminated) and k >= TRUNC_STEPS[r]
-        extras[0] = cost
-        extras[1] = 1.0 if rollover else 0.0
-        extras[2] = 1.0 if departure else 0.0
-        extras[3] = 1.0 if stalled else 0.0
-        extras[4] = n_clipped
-        _describe(r, j, X, U, AUX, P, YREF, DF, K, LIFT, CLIPPED, dt, extras, INFO)
+    for j in range(m):
+        if bad[j]:
+            return j
     return -1
 
 
@@ -421,7 +589,8 @@ def step_rows(
     info columns, rewards, terminated, truncated).  A NaN/inf action raises ``ValueError``
     before any row is stepped; out-of-range entries are clipped and counted."""
     obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), N_INFO)
-    bad = _step_rows(
+    kernel = _step_rows_parallel if len(rows) >= PARALLEL_MIN_ROWS else _step_rows
+    bad = kernel(
         rows,
         np.ascontiguousarray(actions, dtype=np.float64),
         s.X,

@@ -415,6 +415,135 @@ def _observe_rows(
 
 
 @numba.njit(cache=True)
+def _step_row(
+    j,
+    r,
+    A,
+    noise,
+    X,
+    PT,
+    SW,
+    TGT,
+    DRV,
+    MU_PEAK,
+    IDEAL,
+    LOCKED,
+    K,
+    TRUNC_STEPS,
+    PREV,
+    CMD,
+    ACC,
+    ACC_OBS,
+    LOCK,
+    CLIPPED,
+    SEG,
+    nw,
+    n_sub,
+    offsets,
+    c,
+    low,
+    high,
+    OBS,
+    INFO,
+    REW,
+    TERM,
+    TRUNC,
+    lam,
+    x_new,
+):
+    """One control step of row ``r`` with action ``A[j]`` into output row ``j``; returns True
+    if the plant state became non-finite.  ``lam``, ``x_new``: scratch (n_wheels,), (n_x,)."""
+    dt, u_stop, w_slip, scale, w_dist, Tm, lock_slip = c[0], c[1], c[2], c[3], c[4], c[5], c[8]
+    nx = X.shape[1]
+    half = Tm * 0.5
+    n_clipped = 0
+    x_old = X[r].copy()
+    s_old = x_old[nx - 1]
+    i_f = _segment(SW[r], s_old + offsets[0])
+    i_r = _segment(SW[r], s_old + offsets[1]) if nw == 2 else 0
+    p = PT[r, i_f, i_r]
+    demand = DRV[r, K[r]]
+    for q in range(nw):
+        a = min(max(A[j, q], -1.0), 1.0)
+        if a != A[j, q]:
+            n_clipped += 1
+        PREV[r, q] = a
+        CMD[r, q] = min((a + 1.0) * half, demand)
+    CLIPPED[r] += n_clipped
+    if nw == 1:
+        wsm._qc_step_into(x_old, CMD[r, 0], dt, n_sub, p, x_new)
+    else:
+        wsm._hc_step_into(x_old, CMD[r, 0], CMD[r, 1], dt, n_sub, p, x_new)
+    for q in range(nx):
+        if not np.isfinite(x_new[q]):
+            return True  # the caller raises, naming the sub-env
+    X[r] = x_new
+    K[r] += 1
+    k = K[r]
+    ACC[r] = (x_new[0] - x_old[0]) / dt
+    ACC_OBS[r] = ACC[r] + noise[j] if noise.shape[0] > 0 else ACC[r]
+    s_now = x_new[nx - 1]
+    while SEG[r] < SW.shape[1] and s_now >= SW[r, SEG[r]]:
+        SEG[r] += 1
+    _slips(x_new, nw, c[6], c[7], lam)
+    worst = lam[0]
+    for q in range(1, nw):
+        worst = max(worst, lam[q])
+    if worst >= lock_slip:
+        LOCK[r] += dt
+    e2 = 0.0
+    for q in range(nw):
+        e2 += ((lam[q] - TGT[r]) / scale) ** 2
+    e2 /= nw
+    ds = s_now - s_old
+    cost = w_slip * e2 + w_dist * ds
+    terminated = x_new[0] < u_stop
+    REW[j] = -cost
+    TERM[j] = terminated
+    TRUNC[j] = (not terminated) and k >= TRUNC_STEPS[r]
+    oc = _observe(r, j, X, TGT, DRV, K, PREV, ACC_OBS, nw, c, lam, low, high, OBS)
+    _describe(
+        r,
+        j,
+        X,
+        TGT,
+        DRV,
+        MU_PEAK,
+        IDEAL,
+        LOCKED,
+        K,
+        CMD,
+        ACC,
+        LOCK,
+        CLIPPED,
+        SEG,
+        nw,
+        c,
+        lam,
+        cost,
+        n_clipped,
+        oc,
+        INFO,
+    )
+    if terminated:  # where the speed crossed u_stop within the period
+        du = x_old[0] - x_new[0]
+        frac = (x_old[0] - u_stop) / du if du > 0 else 1.0
+        frac = min(max(frac, 0.0), 1.0)
+        dist = s_old + frac * ds
+        col = INFO.shape[1] - 3
+        INFO[j, col] = dist
+        INFO[j, col + 1] = (k - 1 + frac) * dt
+        INFO[j, col + 2] = dist / IDEAL[r]
+    return False
+
+
+#: Rows from which the vector env steps its sub-envs on all cores (numba ``prange``); both
+#: paths run :func:`_step_row` per row, so their results are bit-identical
+#: (tests/test_vector_envs.py).
+PARALLEL_MIN_ROWS = 64
+
+
+@numba.njit(cache=True)
 def _step_rows(
     rows,
     A,
@@ -448,91 +577,128 @@ def _step_rows(
     TERM,
     TRUNC,
 ):
-    dt, u_stop, w_slip, scale, w_dist, Tm, lock_slip = c[0], c[1], c[2], c[3], c[4], c[5], c[8]
-    nx = X.shape[1]
     lam = np.empty(nw)
-    x_new = np.empty(nx)
-    half = Tm * 0.5
+    x_new = np.empty(X.shape[1])
     for j in range(rows.shape[0]):
-        r = rows[j]
-        n_clipped = 0
-        x_old = X[r].copy()
-        s_old = x_old[nx - 1]
-        i_f = _segment(SW[r], s_old + offsets[0])
-        i_r = _segment(SW[r], s_old + offsets[1]) if nw == 2 else 0
-        p = PT[r, i_f, i_r]
-        demand = DRV[r, K[r]]
-        for q in range(nw):
-            a = min(max(A[j, q], -1.0), 1.0)
-            if a != A[j, q]:
-                n_clipped += 1
-            PREV[r, q] = a
-            CMD[r, q] = min((a + 1.0) * half, demand)
-        CLIPPED[r] += n_clipped
-        if nw == 1:
-            wsm._qc_step_into(x_old, CMD[r, 0], dt, n_sub, p, x_new)
-        else:
-            wsm._hc_step_into(x_old, CMD[r, 0], CMD[r, 1], dt, n_sub, p, x_new)
-        for q in range(nx):
-            if not np.isfinite(x_new[q]):
-                return j  # the caller raises, naming the sub-env
-        X[r] = x_new
-        K[r] += 1
-        k = K[r]
-        ACC[r] = (x_new[0] - x_old[0]) / dt
-        ACC_OBS[r] = ACC[r] + noise[j] if noise.shape[0] > 0 else ACC[r]
-        s_now = x_new[nx - 1]
-        while SEG[r] < SW.shape[1] and s_now >= SW[r, SEG[r]]:
-            SEG[r] += 1
-        _slips(x_new, nw, c[6], c[7], lam)
-        worst = lam[0]
-        for q in range(1, nw):
-            worst = max(worst, lam[q])
-        if worst >= lock_slip:
-            LOCK[r] += dt
-        e2 = 0.0
-        for q in range(nw):
-            e2 += ((lam[q] - TGT[r]) / scale) ** 2
-        e2 /= nw
-        ds = s_now - s_old
-        cost = w_slip * e2 + w_dist * ds
-        terminated = x_new[0] < u_stop
-        REW[j] = -cost
-        TERM[j] = terminated
-        TRUNC[j] = (not terminated) and k >= TRUNC_STEPS[r]
-        oc = _observe(r, j, X, TGT, DRV, K, PREV, ACC_OBS, nw, c, lam, low, high, OBS)
-        _describe(
-            r,
+        if _step_row(
             j,
+            rows[j],
+            A,
+            noise,
             X,
+            PT,
+            SW,
             TGT,
             DRV,
             MU_PEAK,
             IDEAL,
             LOCKED,
             K,
+            TRUNC_STEPS,
+            PREV,
             CMD,
             ACC,
+            ACC_OBS,
             LOCK,
             CLIPPED,
             SEG,
             nw,
+            n_sub,
+            offsets,
             c,
-            lam,
-            cost,
-            n_clipped,
-            oc,
+            low,
+            high,
+            OBS,
             INFO,
+            REW,
+            TERM,
+            TRUNC,
+            lam,
+            x_new,
+        ):
+            return j  # the caller raises, naming the sub-env
+    return -1
+
+
+@numba.njit(cache=True, parallel=True)
+def _step_rows_parallel(
+    rows,
+    A,
+    noise,
+    X,
+    PT,
+    SW,
+    TGT,
+    DRV,
+    MU_PEAK,
+    IDEAL,
+    LOCKED,
+    K,
+    TRUNC_STEPS,
+    PREV,
+    CMD,
+    ACC,
+    ACC_OBS,
+    LOCK,
+    CLIPPED,
+    SEG,
+    nw,
+    n_sub,
+    offsets,
+    c,
+    low,
+    high,
+    OBS,
+    INFO,
+    REW,
+    TERM,
+    TRUNC,
+):
+    """:func:`_step_rows` over the rows in parallel (``prange``; rows are independent)."""
+    m = rows.shape[0]
+    bad = np.zeros(m, dtype=np.bool_)
+    for j in numba.prange(m):
+        lam = np.empty(nw)
+        x_new = np.empty(X.shape[1])
+        bad[j] = _step_row(
+            j,
+            rows[j],
+            A,
+            noise,
+            X,
+            PT,
+            SW,
+            TGT,
+            DRV,
+            MU_PEAK,
+            IDEAL,
+            LOCKED,
+            K,
+            TRUNC_STEPS,
+            PREV,
+            CMD,
+            ACC,
+            ACC_OBS,
+            LOCK,
+            CLIPPED,
+            SEG,
+            nw,
+            n_sub,
+            offsets,
+            c,
+            low,
+            high,
+            OBS,
+            INFO,
+            REW,
+            TERM,
+            TRUNC,
+            lam,
+            x_new,
         )
-        if terminated:  # where the speed crossed u_stop within the period
-            du = x_old[0] - x_new[0]
-            frac = (x_old[0] - u_stop) / du if du > 0 else 1.0
-            frac = min(max(frac, 0.0), 1.0)
-            dist = s_old + frac * ds
-            col = INFO.shape[1] - 3
-            INFO[j, col] = dist
-            INFO[j, col + 1] = (k - 1 + frac) * dt
-            INFO[j, col + 2] = dist / IDEAL[r]
+    for j in range(m):
+        if bad[j]:
+            return j
     return -1
 
 
@@ -581,7 +747,8 @@ def step_rows(
     columns, rewards, terminated, truncated)."""
     obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), n_info)
     noise = np.zeros(0) if accel_noise is None else np.asarray(accel_noise, dtype=np.float64)
-    bad = _step_rows(
+    kernel = _step_rows_parallel if len(rows) >= PARALLEL_MIN_ROWS else _step_rows
+    bad = kernel(
         rows,
         np.ascontiguousarray(actions, dtype=np.float64),
         noise,

@@ -38,9 +38,31 @@ Equations (spec §2.2, mass-matrix form, with the §8 fixes):
 * Inertial kinematics Ẋ = v_x cos ψ − v_y sin ψ, Ẏ = v_x sin ψ + v_y cos ψ: the exact form of
   which the paper's Eqs. 6–7 are the small-β version (spec §2.3).
 
-Integration: fixed-step classical RK4 in a compiled kernel, 1 ms sub-steps by default (the wheel
-modes have time constants near 1–2 ms at 15 m/s).  ``tests/test_truck_integration.py`` proves the
-choice against ``scipy.integrate.solve_ivp(method="Radau", rtol=1e-9)``.
+Integration (:data:`INTEGRATORS`, compiled kernels): the wheel-spin modes have time constants
+near 0.5–1.3 ms (|λ| up to ~2300 1/s on a heavily loaded wheel; the body's Jacobian stays below
+~10 1/s), and the Jacobian's stiff part is exactly its wheel diagonal ∂ω̇_i/∂ω_i, which
+:func:`_deriv_core` returns analytically.
+
+* ``"etdrk4"`` (the env's default): Krogstad's exponential Runge–Kutta method ETDRK4-B with
+  that diagonal as the linear part (:func:`_etd4_step`; the body rows reduce to classical RK4),
+  4 ms base sub-step, shortened (down to 0.25 ms) where a wheel's Jacobian changes across a sub-step
+  by more than ``ETD_TAU / h`` (a brake step, lock-up, release from lock: the one thing the
+  frozen linear part gets wrong).  Measured against Radau (``benchmarks/
+  bench_truck_integrators.py``, 2026-12-15): max state error relative to each state's range
+  9.0e-6 paper case, 3.0e-8 benign, 4.8e-5 benign with switching brakes, 3.7e-4 worst of 20
+  random-action episodes; ~6 sub-steps (~24 RHS evaluations) per 20 ms step.  Tried and
+  dropped (same benchmark): Cox–Matthews ETDRK4 (error 1e-4 on the paper case at 2 ms), the
+  Hochbruck–Ostermann 5-stage scheme (no better than Krogstad here), fixed 2 ms Krogstad (8e-4,
+  40 evaluations), fixed 4 ms (1.1e-2: a wheel spinning back up after a lock-release stiffens
+  within the step), a geometric mesh graded at each step's start (1.5e-3).
+* ``"rk4"``: classical RK4 at 1 ms sub-steps (80 RHS evaluations per 20 ms step; RK4 is
+  unstable on the wheel modes above ~1 ms): 2.3e-7 on the paper case, 6.1e-4 worst random
+  episode.
+
+``tests/test_truck_integration.py`` proves both against
+``scipy.integrate.solve_ivp(method="Radau", rtol=1e-9)``.  The RHS evaluates one lateral Magic
+Formula per axle (B is load-independent, spec §2.5) and skips the brake tanh on unbraked wheels:
+bit-identical to the per-wheel form, half the transcendental calls.
 """
 
 from __future__ import annotations
@@ -435,7 +457,7 @@ def _etd4_step(x, u, d, p, h, f0, lam, f1, f2, f3, xt, aux, c, w2, w3, w4):
         )
 
 
-#: Step control of "etdrk4": a sub-step is redone as two halves when a wheel's Jacobian
+#: Step control of "etdrk4": a sub-step is redone shorter when a wheel's Jacobian
 #: λ_i = ∂ω̇_i/∂ω_i changes across it by more than ETD_TAU / h (the exponential stages are exact
 #: for a frozen linear part, so its change within the step is what the method gets wrong:
 #: a wheel locking or spinning back up after a brake release), down to ETD_H_MIN seconds.
@@ -448,7 +470,7 @@ ETD_H_MIN = 2.5e-4
 @numba.njit(cache=True)
 def _etd4_inplace(x, u, d, p, h, n):
     """Advance ``x`` over ``n * h`` seconds (inputs held) by ETDRK4-B (:func:`_etd4_step`)
-    sub-steps of at most ``h``, halved where the wheel Jacobian moves (:data:`ETD_TAU`).
+    sub-steps of at most ``h``, shortened where the wheel Jacobian moves (:data:`ETD_TAU`).
 
     The step control is a pure function of the state and inputs, so a batch row and a single
     env with the same state take the same sub-steps.  The derivative at an accepted sub-step's
@@ -474,17 +496,19 @@ def _etd4_inplace(x, u, d, p, h, n):
         moved = 0.0
         for i in range(4):
             moved = max(moved, abs(lam_e[i] - lam[i]) * hk)
+        # The change grows about as h^2 (λ drifts at a rate, over h, times h): the next try
+        # or step is scaled by sqrt(ETD_TAU / moved) with a 0.9 safety factor, within [0.2, 2].
         if moved > ETD_TAU and hk > ETD_H_MIN * (1.0 + 1e-9):
             for j in range(nx):
                 x[j] = xs[j]
-            hk = max(0.5 * hk, ETD_H_MIN)
+            hk = max(hk * max(0.2, 0.9 * math.sqrt(ETD_TAU / moved)), ETD_H_MIN)
             continue
         t += hk
         for j in range(nx):
             f0[j] = fe[j]
         for i in range(4):
             lam[i] = lam_e[i]
-        hk = min(2.0 * hk, h)
+        hk = min(h, hk * min(2.0, 0.9 * math.sqrt(ETD_TAU / max(moved, 1e-12))))
 
 
 #: Integrators of the truck plant: name -> (kernel code, default and largest sub-step in s).

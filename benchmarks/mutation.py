@@ -56,7 +56,7 @@ TARGETS = {
     ],
     "vehgym/envs/truck_cost.py": ["stage_cost_kernel", "TruckCostWeights.stage_cost"],
     # TruckRollover-v0's step (single and vector env): one compiled kernel
-    "vehgym/envs/truck_step.py": ["_step_rows", "_describe"],
+    "vehgym/envs/truck_step.py": ["_step_row", "_step_rows", "_describe"],
     "vehgym/envs/truck_rollover.py": ["TruckRolloverEnv.step"],
     "vehgym/envs/wheel_slip.py": ["WheelSlipEnv.step"],
     # WheelSlip-v0's step (single and vector env): one compiled kernel

@@ -165,3 +165,24 @@ def test_etdrk4_is_exact_on_a_linear_wheel_mode():
     # The lifted front-left wheel: ω(t) = ω0 exp(−b_w t / J_w) while it stays lifted.
     want = 40.0 * np.exp(-p.b_w * 0.02 / p.J_w)
     assert X1[8] == pytest.approx(want, rel=1e-12)
+
+
+@pytest.mark.parametrize("z", [-30.0, -8.0, -1.0, -0.26, -0.24, -1e-3, 0.0, 1e-6, 0.2, 0.3, 1.5])
+def test_phi_functions_match_their_series(z):
+    """The integrator's φ_k(z) = (e^z − Σ_{j<k} z^j / j!) / z^k against exact rational
+    arithmetic (e^z by 120 Taylor terms in fractions), on both sides of its series/closed-form
+    switch at |z| = 0.25."""
+    from fractions import Fraction
+    from math import exp, factorial
+
+    ez, p1, p2, p3 = tm._phi123(z)
+    assert ez == pytest.approx(exp(z), rel=1e-15)
+    zf = Fraction(z)
+    e = sum(zf**j / factorial(j) for j in range(120))  # e^z to far below double precision
+    want = []
+    for k in (1, 2, 3):
+        if z == 0.0:
+            want.append(1.0 / factorial(k))
+        else:
+            want.append(float((e - sum(zf**j / factorial(j) for j in range(k))) / zf**k))
+    assert (p1, p2, p3) == pytest.approx(want, rel=1e-13)

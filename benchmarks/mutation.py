@@ -60,7 +60,14 @@ TARGETS = {
     "vehgym/envs/truck_rollover.py": ["TruckRolloverEnv.step"],
     "vehgym/envs/wheel_slip.py": ["WheelSlipEnv.step"],
     # WheelSlip-v0's step (single and vector env): one compiled kernel
-    "vehgym/envs/wheel_slip_step.py": ["_segment", "_slips", "_observe", "_describe", "_step_rows"],
+    "vehgym/envs/wheel_slip_step.py": [
+        "_segment",
+        "_slips",
+        "_observe",
+        "_describe",
+        "_step_row",
+        "_step_rows",
+    ],
     "vehgym/evaluation.py": ["episode_metrics", "mean_ci", "cvar", "summarize"],
     "vehgym/baselines/truck_mpc.py": ["TruckMPC.brake_command"],
 }

@@ -364,3 +364,18 @@ print("LOADED", sorted(m for m in sys.modules if m.split(".")[0] in ("ray", "opt
     )
     assert p.returncode == 0, p.stderr[-2000:]
     assert "LOADED []" in p.stdout
+
+
+def test_backend_ray_without_ray_installed_says_how_to_install(monkeypatch, capsys, tmp_path):
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "ray" else real(name, *a)
+    )
+    for parse, argv in (
+        (evaluate_script._parse, ["--env", ENV, "--out", str(tmp_path), "--backend", "ray"]),
+        (train_script.parse_args, ["--env", ENV, "--algo", "ppo", "--backend", "ray"]),
+    ):
+        with pytest.raises(SystemExit) as e:
+            parse(argv)
+        assert e.value.code == 2
+        assert 'pip install -e ".[ray]"' in capsys.readouterr().err

@@ -544,6 +544,24 @@ def run_sweep(args: Any, argv: list[str]) -> int:
         f"{base['heldout'][0]}-{base['heldout'][-1]} ({len(base['heldout'])}) =="
     )
     print_table(rows, summary, table["winner"])
+    unfinished = [r for r in rows if r.get("stage") != "final"]
+    if unfinished:
+        again: list[str] = []
+        skip = False
+        for a in argv:  # the same command without an earlier --resume DIR
+            if skip or a.startswith("--resume="):
+                skip = False
+                continue
+            if a == "--resume":
+                skip = True
+                continue
+            again.append(a)
+        print(
+            f"{len(unfinished)} trial(s) unfinished; continue them from their last checkpoint "
+            "with:\n  python "
+            + " ".join(shlex.quote(a) for a in ["train.py", *again, "--resume", str(sweep_dir)]),
+            file=sys.stderr,
+        )
     if win is None:
         print(f"train.py: no trial finished; see {sweep_dir}", file=sys.stderr)
         return 1

@@ -672,7 +672,11 @@ def main(argv: list[str] | None = None) -> int:
         from vehgym import ray_backend
 
         t0 = time.perf_counter()
-        ray_backend.init(args.address, args.num_cpus)
+        try:
+            ray_backend.init(args.address, args.num_cpus)
+        except ConnectionError as e:  # no cluster at --address
+            print(f"evaluate.py: error: --address {args.address}: {e}", file=sys.stderr)
+            return 2
         import ray
 
         cpus = ray.cluster_resources().get("CPU", 0)

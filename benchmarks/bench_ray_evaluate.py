@@ -52,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         s_out, r_out = Path(tmp) / "serial", Path(tmp) / "ray"
         base = [sys.executable, "evaluate.py", *sweep]
         serial = _run([*base, "--out", str(s_out)])
+        print(f"serial: {serial:.1f} s", flush=True)
         ray = _run([*base, "--backend", "ray", "--num-cpus", str(a.num_cpus), "--out", str(r_out)])
         episodes = sum(
             json.loads((r_out / e / "ray_report.json").read_text())["episodes"] for e in envs

@@ -481,7 +481,11 @@ def run_sweep(args: Any, argv: list[str]) -> int:
     space = {k: (v[0], v[1]) for k, v in base["space"].items()}
     seeds = base["seeds"]
 
-    ray_backend.init(args.address, args.num_cpus)
+    try:
+        ray_backend.init(args.address, args.num_cpus)
+    except ConnectionError as e:  # no cluster at --address
+        print(f"train.py: error: --address {args.address}: {e}", file=sys.stderr)
+        return 2
     trainable = tune.with_resources(tune.with_parameters(_trial, base=base), {"cpu": 1})
     storage = str(sweep_dir)
     if args.resume is not None:

@@ -105,7 +105,9 @@ def test_law_matches_exact_qp_wherever_it_answers(paper):
 
 
 def test_outside_the_regions_the_fallback_answers_and_is_counted(paper):
-    empc, _, _ = paper
+    """With 3 regions many solves have no region: the fallback (DAQP on the law's mpQP) answers,
+    is counted, and the closed loop is the implicit MPC's."""
+    empc, _, ep_i = paper
     few = Recording()
     env = gym.make("TruckRollover-v0")
     env.reset(seed=0)
@@ -113,8 +115,10 @@ def test_outside_the_regions_the_fallback_answers_and_is_counted(paper):
     few.law = ExplicitLaw(empc.law.qp, empc.law.active_sets[:3], empc.law.counts[:3], n_out=3)
     ep = rollout(env, few, seed=0, policy_name="few")
     s = few.stats()
-    assert s["fallbacks"] > 0 and s["coverage"] < 1.0
+    assert s["fallbacks"] > 0.2 * s["solves"] and s["coverage"] < 1.0  # measured 112 / 375
     assert ep.metrics["failure"] == 0  # the implicit fallback keeps it safe
+    for key in ("y", "ltr", "delta_r"):
+        assert np.max(np.abs(ep.trajectory[key] - ep_i.trajectory[key])) < 1e-8, key
 
 
 def test_a_changed_design_has_no_stored_law():

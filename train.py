@@ -65,6 +65,8 @@ _META_KEYS = (
     "normalize_kwargs",
     "noise_type",
     "noise_std",
+    "curriculum",
+    "pretrain",
 )
 # Zoo keys train.py does not implement (rejected with a clear message rather than ignored).
 _UNSUPPORTED = (
@@ -199,7 +201,73 @@ def build_algo_kwargs(
         ]  # as the zoo does: reward normalization uses the algo's gamma
     settings["normalize"] = bool(normalize)
     settings["normalize_kwargs"] = norm_kwargs
+    if "curriculum" in settings:
+        settings["curriculum"] = parse_curriculum(settings["curriculum"])
+    if "pretrain" in settings:
+        settings["pretrain"] = parse_pretrain(settings["pretrain"])
     return kwargs, settings
+
+
+_PRETRAIN_DEFAULTS: dict[str, Any] = {"steps": 50_000, "epochs": 20, "noise": 0.1, "lr": 1e-3}
+
+
+def parse_pretrain(value: Any) -> dict[str, Any]:
+    """The ``pretrain`` config entry: ``dict(controller=NAME, steps=50000, epochs=20,
+    noise=0.1, lr=1e-3)`` (a mapping or its zoo string; all but ``controller`` optional).
+    Before RL, train.py imitates the vehgym reference controller NAME (behaviour cloning with
+    DART noise, :func:`pretrain_from_controller`)."""
+    cfg = _eval_expr(value) if isinstance(value, str) else value
+    if not isinstance(cfg, dict) or "controller" not in cfg:
+        raise UsageError(f"pretrain must be dict(controller=NAME, ...), got {value!r}")
+    unknown = sorted(set(cfg) - {"controller", *_PRETRAIN_DEFAULTS})
+    if unknown:
+        raise UsageError(
+            f"pretrain: unknown keys {unknown}; valid: controller, {list(_PRETRAIN_DEFAULTS)}"
+        )
+    out = {**_PRETRAIN_DEFAULTS, **cfg}
+    if not isinstance(out["controller"], str):
+        raise UsageError(f"pretrain: controller must be a name, got {out['controller']!r}")
+    for k, lo in (("steps", 1), ("epochs", 1)):
+        if isinstance(out[k], bool) or not isinstance(out[k], int) or out[k] < lo:
+            raise UsageError(f"pretrain: {k} must be an integer >= {lo}, got {out[k]!r}")
+    for k in ("noise", "lr"):
+        v = out[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 <= v < 10):
+            raise UsageError(f"pretrain: {k} must be a number in [0, 10), got {v!r}")
+    return out
+
+
+_CURRICULUM_KEYS = ("method", "start", "end", "ramp")
+
+
+def parse_curriculum(value: Any) -> dict[str, Any]:
+    """The ``curriculum`` config entry: ``dict(method=..., start=..., end=..., ramp=...)`` (a
+    mapping or its zoo string).  Before every rollout train.py calls the training envs'
+    ``method(level)`` with ``level`` going linearly from ``start`` to ``end`` over the first
+    ``ramp`` fraction of the timesteps, then held at ``end`` (e.g. Platoon-v0's
+    ``set_difficulty``: the random family's difficulty, used from each env's next reset)."""
+    cur = _eval_expr(value) if isinstance(value, str) else value
+    if not isinstance(cur, dict) or set(cur) != set(_CURRICULUM_KEYS):
+        raise UsageError(
+            f"curriculum must be dict(method=..., start=..., end=..., ramp=...), got {value!r}"
+        )
+    if not isinstance(cur["method"], str) or not cur["method"].isidentifier():
+        raise UsageError(f"curriculum: method must be a method name, got {cur['method']!r}")
+    for k in ("start", "end", "ramp"):
+        v = cur[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise UsageError(f"curriculum: {k} must be a finite number, got {v!r}")
+    if not 0.0 < cur["ramp"] <= 1.0:
+        raise UsageError(
+            f"curriculum: ramp is a fraction of the timesteps in (0, 1], got {cur['ramp']}"
+        )
+    return {"method": cur["method"], **{k: float(cur[k]) for k in ("start", "end", "ramp")}}
+
+
+def curriculum_level(cur: dict[str, Any], progress: float) -> float:
+    """Curriculum level at ``progress`` (fraction of the timesteps done, 0..1)."""
+    frac = min(max(progress, 0.0) / cur["ramp"], 1.0)
+    return cur["start"] + (cur["end"] - cur["start"]) * frac
 
 
 # ----------------------------------------------------------------------------- callbacks
@@ -243,6 +311,89 @@ def _save_best_callback(folder: Path, algo: str):
     return SaveBest()
 
 
+def _curriculum_callback(cur: dict[str, Any], total: int):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Curriculum(BaseCallback):
+        """Sets the training envs' curriculum level before every rollout (:func:`parse_curriculum`);
+        the level is logged as ``train/curriculum_level``."""
+
+        def _on_rollout_start(self) -> None:
+            level = curriculum_level(cur, self.num_timesteps / max(total, 1))
+            self.training_env.env_method(cur["method"], level)
+            self.logger.record("train/curriculum_level", level)
+
+        def _on_step(self) -> bool:
+            return True
+
+    return Curriculum()
+
+
+def pretrain_from_controller(
+    model: Any, venv: Any, env_id: str, env_kwargs: dict, cfg: dict[str, Any], seed: int
+) -> dict[str, float]:
+    """Behaviour cloning of a reference controller into ``model.policy`` (before RL).
+
+    The controller drives ``cfg["steps"]`` steps of the training scenario (episodes seeded
+    ``seed + 10**6 + k``, away from the training envs' seeds and evaluate.py's 1000+); the
+    executed action is its action plus N(0, ``noise``²) per entry, clipped to the box (DART:
+    the data then covers the states a slightly wrong policy reaches), the label its clean
+    action.  The observations update ``venv``'s VecNormalize statistics (when it normalizes),
+    then the policy's mean action is fitted to the labels (MSE, Adam, ``epochs`` passes of
+    batches of 256).  Returns the final MSE and the data size."""
+    import gymnasium as gym
+    import numpy as np
+    import torch
+
+    from vehgym import baselines
+
+    env = gym.make(env_id, **env_kwargs)
+    ctrl = baselines.make(cfg["controller"], env_id)
+    rng = np.random.default_rng(seed + 10**6)
+    obs_l, act_l = [], []
+    k = 0
+    while len(obs_l) < cfg["steps"]:
+        obs, _ = env.reset(seed=seed + 10**6 + k)
+        ctrl.reset(env)
+        k += 1
+        done = False
+        while not done and len(obs_l) < cfg["steps"]:
+            a, _ = ctrl.predict(obs)
+            obs_l.append(obs)
+            act_l.append(a)
+            noisy = np.clip(a + cfg["noise"] * rng.standard_normal(a.shape), -1.0, 1.0)
+            obs, _, term, trunc, _ = env.step(noisy.astype(np.float32))
+            done = term or trunc
+    env.close()
+    X = np.asarray(obs_l, dtype=np.float32)
+    Y = np.clip(np.asarray(act_l, dtype=np.float32), -1.0, 1.0)
+    if hasattr(venv, "obs_rms"):  # VecNormalize: start RL from the statistics of this data
+        venv.obs_rms.update(X.astype(np.float64))
+        X = venv.normalize_obs(X)
+    policy = model.policy
+    opt = torch.optim.Adam(policy.parameters(), lr=cfg["lr"])
+    Xt, Yt = torch.as_tensor(X), torch.as_tensor(Y)
+    gen = torch.Generator().manual_seed(seed)
+    loss = torch.zeros(())
+    policy.set_training_mode(True)
+    for _ in range(cfg["epochs"]):
+        perm = torch.randperm(len(Xt), generator=gen)
+        for i in range(0, len(Xt), 256):
+            idx = perm[i : i + 256]
+            mean = policy.get_distribution(Xt[idx]).distribution.mean
+            loss = torch.mean((mean - Yt[idx]) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    policy.set_training_mode(False)
+    with torch.no_grad():
+        mse = float(torch.mean((policy.get_distribution(Xt).distribution.mean - Yt) ** 2))
+    print(
+        f"train.py: pretrain: imitated {cfg['controller']!r} on {len(X)} steps ({k} episodes), MSE {mse:.2e}"
+    )
+    return {"mse": mse, "samples": float(len(X)), "episodes": float(k)}
+
+
 # ----------------------------------------------------------------------------- training
 class EnvFactory:
     """Picklable env constructor for SubprocVecEnv workers: imports vehgym (registering the ids)
@@ -260,9 +411,42 @@ class EnvFactory:
         return Monitor(gym.make(self.env_id, **self.env_kwargs))
 
 
+def _shallow_info_dummy_vec_env():
+    """SB3's DummyVecEnv without the ``deepcopy`` of every step's infos.
+
+    vehgym infos are flat dicts of plain floats, fresh every step (DESIGN), so a shallow copy
+    of each dict is an exact copy; the deepcopy of ~100 keys x n_envs per step took 28 % of a
+    Platoon-v0 PPO run's time (cProfile, 8 envs)."""
+    import numpy as np
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    class ShallowInfoDummyVecEnv(DummyVecEnv):
+        def step_wait(self):
+            for i in range(self.num_envs):
+                obs, self.buf_rews[i], terminated, truncated, info = self.envs[i].step(
+                    self.actions[i]
+                )
+                self.buf_infos[i] = info
+                self.buf_dones[i] = terminated or truncated
+                info["TimeLimit.truncated"] = truncated and not terminated
+                if self.buf_dones[i]:
+                    info["terminal_observation"] = obs
+                    obs, self.reset_infos[i] = self.envs[i].reset()
+                self._save_obs(i, obs)
+            return (
+                self._obs_from_buf(),
+                np.copy(self.buf_rews),
+                np.copy(self.buf_dones),
+                [dict(i) for i in self.buf_infos],
+            )
+
+    return ShallowInfoDummyVecEnv
+
+
 def make_vec_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_env: str = "auto"):
     """``n_envs`` Monitor-wrapped copies of ``env_id``; env i is seeded with ``seed + i`` at its
-    first reset (then continues its own stream).  ``vec_env="auto"`` is DummyVecEnv: a vehgym
+    first reset (then continues its own stream).  ``vec_env="auto"`` is DummyVecEnv (without its
+    per-step deepcopy of the infos, :func:`_shallow_info_dummy_vec_env`): a vehgym
     step (30–70 µs) is cheaper than SubprocVecEnv's inter-process round trip, and on the 2-core
     machines 8 envs in one process trained 3.3x faster than 2 processes (benchmarks/bench_training.py);
     ``"subproc"`` still gives one process per env.  ``"native"`` steps all envs as one batch
@@ -294,8 +478,12 @@ def make_vec_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, vec_env:
         batched.action_space.seed(seed)
         return batched
     fns = [EnvFactory(env_id, env_kwargs) for _ in range(n_envs)]
-    use_subproc = vec_env == "subproc"
-    venv = SubprocVecEnv(fns) if use_subproc else DummyVecEnv(fns)
+    if vec_env == "subproc":
+        venv = SubprocVecEnv(fns)
+    elif vec_env == "dummy":
+        venv = DummyVecEnv(fns)
+    else:  # auto: DummyVecEnv, minus its per-step deepcopy of the infos
+        venv = _shallow_info_dummy_vec_env()(fns)
     venv.seed(seed)
     venv.action_space.seed(seed)
     return venv
@@ -434,6 +622,15 @@ def train(
                 verbose=0,
             )
         )
+    pretrain_stats = None
+    if settings.get("pretrain"):
+        pretrain_stats = pretrain_from_controller(
+            model, venv, args.env, env_kwargs, settings["pretrain"], args.seed
+        )
+    if settings.get("curriculum"):
+        cur = settings["curriculum"]
+        venv.env_method(cur["method"], curriculum_level(cur, 0.0))  # the first episodes too
+        callbacks.append(_curriculum_callback(cur, timesteps))
     if not args.no_progress:
         callbacks.append(_tqdm_callback(timesteps))
     callbacks.extend(extra_callbacks or [])
@@ -477,6 +674,7 @@ def train(
         "env_kwargs": env_kwargs,
         "config": source,
         "hyperparams": hp,
+        **({"pretrain": pretrain_stats} if pretrain_stats else {}),
         "final_eval": {
             "scenario": "paper",
             "seed": 0,
@@ -618,6 +816,27 @@ def _validate(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         p.error(f"{source} / --hyperparams: {e}")
     except Exception as e:  # an unparsable policy_kwargs / schedule string
         p.error(f"{source} / --hyperparams: {type(e).__name__}: {e}")
+    pre = settings.get("pretrain")
+    if pre:
+        from vehgym import baselines
+
+        if pre["controller"] not in baselines.available(args.env):
+            p.error(
+                f"pretrain: no controller {pre['controller']!r} for {args.env}; "
+                f"available: {sorted(baselines.available(args.env))}"
+            )
+    cur = settings.get("curriculum")
+    if cur:
+        probe = gym.make(args.env, scenario=args.scenario, **env_kwargs)
+        fn = getattr(probe.unwrapped, cur["method"], None)
+        if not callable(fn):
+            p.error(f"curriculum: {args.env} has no method {cur['method']!r}")
+        for k in ("start", "end"):
+            try:
+                fn(cur[k])
+            except (ValueError, TypeError) as e:
+                p.error(f"curriculum: {k}={cur[k]}: {e}")
+        probe.close()
     # Dry construction on one env: SB3 checks the values (types, sizes) here, not 10 min in.
     from stable_baselines3.common.vec_env import DummyVecEnv
 

@@ -16,9 +16,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import vehgym  # noqa: F401
-from vehgym.envs import truck_rollover, wheel_slip
+from vehgym.envs import lateral_tracking, platoon, truck_rollover, wheel_slip
 
-FUZZ = {"TruckRollover-v0": truck_rollover.fuzz_kwargs, "WheelSlip-v0": wheel_slip.fuzz_kwargs}
+FUZZ = {
+    "TruckRollover-v0": truck_rollover.fuzz_kwargs,
+    "WheelSlip-v0": wheel_slip.fuzz_kwargs,
+    "LateralTracking-v0": lateral_tracking.fuzz_kwargs,
+    "Platoon-v0": platoon.fuzz_kwargs,
+}
 SETTINGS = settings(
     max_examples=12,
     deadline=None,

@@ -234,3 +234,67 @@ def test_formation_random_family_keeps_order_and_lanes():
         np.testing.assert_allclose(env.unwrapped.state[:, 1], [3.75, 0.0, -3.75, 3.75, 0.0])
         assert np.all(np.abs(X - np.array([40, 30, 20, 10, 0])) <= 3.0)
     assert math.isfinite(env.unwrapped.max_steps)
+
+
+# ---------------------------------------------------------------------- curriculum, episode end
+def test_difficulty_scales_exactly_the_documented_draws():
+    """d = 1 is the evaluated family bit for bit; d = 0.5 halves the initial gap errors, speed
+    offsets, leader segment accelerations and the braking deceleration and nothing else."""
+    for seed in range(40):
+        full = PlatoonScenario.sample(np.random.default_rng(seed))
+        assert PlatoonScenario.sample(np.random.default_rng(seed), 6, 1.0) == full
+        half = PlatoonScenario.sample(np.random.default_rng(seed), 6, 0.5)
+        assert half.gap_offsets == pytest.approx([0.5 * g for g in full.gap_offsets])
+        assert half.speed_offsets == pytest.approx([0.5 * s for s in full.speed_offsets])
+        assert [t for t, _ in half.leader_accel] == [t for t, _ in full.leader_accel]
+        assert [a for _, a in half.leader_accel] == pytest.approx(
+            [0.5 * a for _, a in full.leader_accel]
+        )
+        for f in ("tau", "mu", "spacing", "standstill_gap", "time_gap", "v0", "duration", "dt"):
+            assert getattr(half, f) == getattr(full, f)
+    calm = PlatoonScenario.sample(np.random.default_rng(3), 6, 0.0)
+    assert all(a == 0 for _, a in calm.leader_accel) and not any(calm.gap_offsets)
+
+
+def test_difficulty_reaches_the_env_at_the_next_reset_and_is_checked():
+    env = gym.make("Platoon-v0", scenario="random", difficulty=0.0)
+    env.reset(seed=5)
+    assert all(a == 0 for _, a in env.unwrapped.scenario.leader_accel)
+    env.unwrapped.set_difficulty(1.0)
+    env.reset(seed=5)
+    assert env.unwrapped.scenario == PlatoonScenario.sample(np.random.default_rng(5))
+    # the default env draws the same held-out scenario as evaluate.py's (difficulty 1)
+    ref = gym.make("Platoon-v0", scenario="random")
+    ref.reset(seed=5)
+    assert ref.unwrapped.scenario == env.unwrapped.scenario
+    for bad in (-0.1, 1.5, math.nan, "1", True):
+        with pytest.raises(ValueError, match="difficulty"):
+            gym.make("Platoon-v0", scenario="random", difficulty=bad)
+
+
+def test_step_after_the_episode_end_is_refused():
+    env = gym.make("Platoon-v0", scenario="brake", n_vehicles=3)
+    env.reset(seed=0)
+    for _ in range(1000):
+        _, _, term, trunc, info = env.step(np.zeros(2, np.float32))  # coasting: a collision
+        if term or trunc:
+            break
+    assert term and info["collision"] == 1.0
+    with pytest.raises(RuntimeError, match="episode has ended"):
+        env.step(np.zeros(2, np.float32))
+    env.reset(seed=0)
+    env.step(np.zeros(2, np.float32))  # a reset starts a new episode
+
+
+def test_large_spacing_policies_stay_inside_the_observation_space():
+    """L up to 50 m (SCENARIO_BOUNDS) and the formation's centre spacing minus the length are
+    observed unclipped."""
+    for sc in (
+        PlatoonScenario(name="wide", standstill_gap=50.0),
+        PlatoonScenario(name="wide-tg", spacing="timegap", time_gap=3.0, standstill_gap=50.0),
+    ):
+        env = gym.make("Platoon-v0", scenario=sc)
+        obs, info = env.reset(seed=0)
+        assert env.observation_space.contains(obs)
+        assert obs[OBS_INDEX["standstill_gap"]] == pytest.approx(50.0)
+        assert info["obs_clipped"] == 0.0

@@ -180,3 +180,88 @@ def test_shipped_agent_runs_and_beats_zero_action_on_safety(env_id, name):
         assert agent["failure"] == 0 and np.isfinite(agent.get("stopping_distance", np.nan)), agent
         if "locked_distance" in agent:  # an ABS must stop shorter than a locked wheel
             assert agent["stopping_distance"] < agent["locked_distance"], agent
+
+
+def test_curriculum_entry_ramps_the_training_envs(tmp_path, capsys):
+    cur = train_script.parse_curriculum(
+        "dict(method='set_difficulty', start=0.2, end=1.0, ramp=0.5)"
+    )
+    assert [train_script.curriculum_level(cur, p) for p in (0.0, 0.25, 0.5, 0.9)] == (
+        pytest.approx([0.2, 0.6, 1.0, 1.0])
+    )
+    for bad in (
+        "dict(method='set_difficulty', start=0, end=1)",
+        "dict(method=1, start=0, end=1, ramp=1)",
+        "dict(method='x', start=0, end=1, ramp=0)",
+    ):
+        with pytest.raises(train_script.UsageError, match="curriculum"):
+            train_script.parse_curriculum(bad)
+    # Platoon-v0: before every rollout the envs get the level of the progress so far; the last
+    # rollout starts at 192 of 256 steps (n_steps 64), level 0.75 with a ramp over all steps
+    argv = [
+        "--env", "Platoon-v0", "--algo", "ppo", "--timesteps", "256", "--n-envs", "1",
+        "--out", str(tmp_path / "a"), "--run-dir", str(tmp_path / "r"), "--eval-freq", "0",
+        "--checkpoint-freq", "0", "--no-progress", "--hyperparams", *SHORT["ppo"],
+        "curriculum=dict(method='set_difficulty', start=0.0, end=1.0, ramp=1.0)",
+    ]  # fmt: skip
+    model, record = train_script.train(train_script.parse_args(argv), argv)
+    assert model.get_env().get_attr("difficulty") == [pytest.approx(0.75)]
+    assert "curriculum" in record["hyperparams"]
+    with pytest.raises(SystemExit) as e:
+        train_script.parse_args(
+            argv[:-1] + ["curriculum=dict(method='nope', start=0.0, end=1.0, ramp=1.0)"]
+        )
+    assert e.value.code == 2 and "no method 'nope'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        train_script.parse_args(
+            argv[:-1] + ["curriculum=dict(method='set_difficulty', start=0.0, end=2.0, ramp=1.0)"]
+        )
+    assert e.value.code == 2 and "difficulty" in capsys.readouterr().err
+
+
+def test_pretrain_entry_imitates_the_reference_controller(tmp_path, capsys):
+    """``pretrain``: behaviour cloning of a controller before RL.  On the states of the first
+    pretraining episode (seed + 10**6, replayed without the DART noise) the cloned mean action
+    matches the controller's clean action (the untrained policy's is ~0), through the
+    VecNormalize statistics the data started."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from vehgym import baselines
+
+    cfg = train_script.parse_pretrain("dict(controller='shladover', steps=800, epochs=60)")
+    assert cfg == {"controller": "shladover", "steps": 800, "epochs": 60, "noise": 0.1, "lr": 1e-3}
+    for bad in ("dict(steps=10)", "dict(controller='x', stepz=1)", "dict(controller='x', steps=0)"):
+        with pytest.raises(train_script.UsageError, match="pretrain"):
+            train_script.parse_pretrain(bad)
+    kw = {"scenario": "random"}
+    venv = VecNormalize(DummyVecEnv([train_script.EnvFactory("Platoon-v0", kw)]))
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu")
+    stats = train_script.pretrain_from_controller(model, venv, "Platoon-v0", kw, cfg, seed=0)
+    assert stats["samples"] == 800 and venv.obs_rms.count > 800
+    env = gym.make("Platoon-v0", scenario="random")
+    ctrl = baselines.make("shladover", "Platoon-v0")
+    obs, _ = env.reset(seed=10**6)
+    ctrl.reset(env)
+    X, Y = [], []
+    for _ in range(60):
+        a, _ = ctrl.predict(obs)
+        X.append(obs)
+        Y.append(a)
+        obs, _, term, trunc, _ = env.step(a)
+        assert not (term or trunc)
+    pred, _ = model.predict(venv.normalize_obs(np.array(X)), deterministic=True)
+    err = np.mean((pred - np.array(Y)) ** 2)
+    assert err < 0.05 * np.mean(np.array(Y) ** 2), (err, np.mean(np.array(Y) ** 2))
+    with pytest.raises(SystemExit) as e:
+        train_script.parse_args(
+            [
+                "--env",
+                "Platoon-v0",
+                "--algo",
+                "ppo",
+                "--hyperparams",
+                "pretrain=dict(controller='nope')",
+            ]
+        )
+    assert e.value.code == 2 and "no controller 'nope'" in capsys.readouterr().err

@@ -121,9 +121,17 @@ def post_step(
         gerr[i] = (px[i] - x[i, 0]) - des
 
     # ---- observation
-    for k in range(4):
-        obs[k] = glob[k]
+    # globals clipped too: a scenario's L (up to 50 m) or formation spacing exceeds the bound
     clipped = 0
+    for k in range(4):
+        g32 = np.float32(glob[k])
+        if g32 < lo[k]:
+            g32 = lo[k]
+            clipped += 1
+        elif g32 > hi[k]:
+            g32 = hi[k]
+            clipped += 1
+        obs[k] = g32
     for c in range(nc):
         i = ctrl[c]
         psi = (x[i, 2] + math.pi) % (2.0 * math.pi) - math.pi

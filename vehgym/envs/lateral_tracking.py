@@ -584,3 +584,66 @@ _VALID_KWARGS = (
     "violation_penalty",
     "max_substep",
 )
+
+
+# Parameter overrides the fuzzer draws, as factors of the Table 1 value (LateralParams has no
+# documented ranges beyond > 0: half to twice the car's value covers light cars to vans).
+_FUZZ_PARAM_SCALES = ("m", "I_z", "l_f", "l_r", "C_f", "C_r")
+
+
+def fuzz_kwargs(rng: np.random.Generator) -> dict[str, Any]:
+    """Random ``gym.make`` kwargs inside the documented ranges (benchmarks/fuzz_envs.py and the
+    Hypothesis tests): speed, road μ, control period, preview, termination and cost settings,
+    constraint-box overrides, parameter overrides (true and nominal apart) and a named or fully
+    random road (piecewise-constant curvature up to 0.02 1/m, R = 50 m).  Every draw is inside
+    the ranges the constructor checks; none is refused."""
+    from ..models.lateral_params import LateralConstraints
+    from ..models.road_path import RoadPath
+
+    v_x = float(rng.uniform(5.0, 40.0))
+    kw: dict[str, Any] = {
+        "v_x": v_x,
+        "mu": float(rng.uniform(0.1, 1.2)),
+        "dt": float(rng.choice([0.005, 0.01, 0.025, 0.05, 0.1])),
+        "preview_points": int(rng.integers(1, 61)),
+        "preview_stride": int(rng.integers(1, 41)),
+        "termination_multiple": float(rng.uniform(1.0, 25.0)),
+        "curvature_scale": float(rng.uniform(0.0, 3.0)),
+        "cost_cap": float(10 ** rng.uniform(-2, 3)),
+        "violation_penalty": float(rng.uniform(0.0, 100.0)),
+        "max_substep": float(10 ** rng.uniform(-3.3, -1.31)),
+    }
+    r = rng.uniform()
+    if r < 0.6:
+        kw["scenario"] = str(rng.choice(SCENARIOS))
+    else:
+        duration = float(rng.uniform(0.5, 40.0))
+        n = int(rng.integers(1, 6))
+        times = np.concatenate([[0.0], np.sort(rng.uniform(0.1, duration, n - 1))])
+        times = np.unique(times)
+        values = rng.uniform(-0.02, 0.02, times.size)
+        path = RoadPath.piecewise_constant(
+            times * v_x, values, (duration + 10.0) * v_x + float(rng.uniform(1.0, 50.0))
+        )
+        kw["scenario"] = LateralScenario("fuzz", path, duration, float(np.max(np.abs(values))))
+    if rng.uniform() < 0.5:
+        defaults = LateralConstraints(v_x=PAPER_SPEED)
+        picks = rng.choice(len(_BOUND_KEYS), size=int(rng.integers(1, 4)), replace=False)
+        kw["bounds"] = {
+            _BOUND_KEYS[j]: float(getattr(defaults, _BOUND_KEYS[j]) * rng.uniform(0.3, 3.0))
+            for j in picks
+        }
+    for key in ("params", "nominal_params"):
+        if rng.uniform() < 0.4:
+            picks = rng.choice(len(_FUZZ_PARAM_SCALES), size=int(rng.integers(1, 4)), replace=False)
+            over: dict[str, float] = {
+                _FUZZ_PARAM_SCALES[j]: float(
+                    getattr(LateralParams(), _FUZZ_PARAM_SCALES[j]) * rng.uniform(0.5, 2.0)
+                )
+                for j in picks
+            }
+            if rng.uniform() < 0.3:
+                over["C_tire"] = float(rng.uniform(1.01, 1.99))
+                over["E_tire"] = float(rng.uniform(-5.0, 1.0))
+            kw[key] = over
+    return kw

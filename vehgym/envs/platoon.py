@@ -67,7 +67,7 @@ followers 1..N−1, formation: every vehicle 0..N−1), named ``<field>_<i>``:
 |---|---|---|---|
 | tau | s | [0, 1] | powertrain lag of the vehicles (nominal) |
 | time_gap | s | [0, 3] | h of the spacing policy (0: constant spacing) |
-| standstill_gap | m | [0, 20] | L of the spacing policy (formation: centre spacing − length) |
+| standstill_gap | m | [0, 100] | L of the spacing policy (formation: centre spacing − length) |
 | time_fraction | - | [0, 1] | t / scenario duration |
 | gap_error_i | m | [-500, 500] | (X_pred − X_i) − desired centre distance (> 0: too far back) |
 | pred_dx_i | m | [-1000, 1000] | X_pred − X_i, centre to centre |
@@ -119,6 +119,7 @@ cheaper than continuing.
   overlap; **road departure** — a footprint corner beyond a road edge (3 lanes of 3.75 m:
   |Y| > 5.625 m).  ``info["collision"]`` / ``info["road_departure"]`` tell which.
 * ``truncated``: the scenario's end (t = duration), by the env itself (no TimeLimit needed).
+* After either, ``step`` raises ``RuntimeError`` until ``reset``.
 
 ## Info (plain floats)
 
@@ -148,7 +149,7 @@ minimum), ``spacing_error_max`` (max |e_k|), ``speed_error_max``, ``lateral_erro
 ## Arguments
 
 ``gym.make("Platoon-v0", scenario="string", n_vehicles=None, tau=None, dt=None, params=None,
-nominal_params=None, cost=None, max_substep=0.01, render_mode=None)``
+nominal_params=None, cost=None, max_substep=0.01, difficulty=1.0, render_mode=None)``
 
 * ``n_vehicles``: N in [2, 32] including the leader (default: the scenario's; formation: 5).
 * ``tau``: powertrain lag in [0.05, 1] s overriding the scenario's (textbook: 0.1 or 0.5).
@@ -156,6 +157,10 @@ nominal_params=None, cost=None, max_substep=0.01, render_mode=None)``
   formation and random).
 * ``params`` / ``nominal_params``: vehicle parameters or dicts of overrides (true plant /
   what controllers see).  ``cost``: :class:`PlatoonCost` or a dict of overrides.
+* ``difficulty``: curriculum scale d in [0, 1] of the ``"random"`` family (initial errors,
+  leader accelerations and braking deceleration times d; 1, the default, is the full family
+  that evaluate.py scores; :meth:`PlatoonEnv.set_difficulty` changes it between episodes, as
+  train.py's ``curriculum`` config entry does).  Other scenarios ignore it.
 
 ## Version history
 
@@ -192,7 +197,7 @@ ENV_ID = "Platoon-v0"
 _GLOBAL = (
     ("tau", 0.0, 1.0),
     ("time_gap", 0.0, 3.0),
-    ("standstill_gap", 0.0, 20.0),
+    ("standstill_gap", 0.0, 100.0),  # L <= 50 m; formation spacing - length <= 95.4 m
     ("time_fraction", 0.0, 1.0),
 )
 _VEHICLE = (
@@ -271,6 +276,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         nominal_params: PlatoonVehicleParams | dict | None = None,
         cost: PlatoonCost | dict | None = None,
         max_substep: float = 1e-2,
+        difficulty: float = 1.0,
         **unknown: Any,
     ) -> None:
         reject_unknown_kwargs(ENV_ID, unknown, _VALID_KWARGS)
@@ -317,6 +323,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
             isinstance(max_substep, (int, float)) and 0 < max_substep <= 0.01,
             f"max_substep must be in (0, 0.01] s, got {max_substep!r}",
         )
+        self.set_difficulty(difficulty)
         template = self._template(scenario, n_vehicles)
         if template.kind == "formation":
             require(
@@ -361,6 +368,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         self.scenario: PlatoonScenario | None = None
         self._sc: PlatoonScenario = template  # the active scenario once reset (internal alias)
         self._min_gap_episode = math.inf
+        self._done = False
         self._ap_old = np.zeros(self.n_vehicles)
         self._d_old = np.zeros(self.n_vehicles)
         self._renderer = None
@@ -392,6 +400,19 @@ class PlatoonEnv(RenderMixin, gym.Env):
         return sc
 
     # ------------------------------------------------------------------ public helpers
+    def set_difficulty(self, difficulty: float) -> None:
+        """Curriculum scale d in [0, 1] of the ``"random"`` family, used from the next reset
+        (:meth:`~vehgym.envs.platoon_scenarios.PlatoonScenario.sample`; 1 = the full family;
+        other scenarios ignore it).  train.py's ``curriculum`` config entry calls this."""
+        require(
+            ENV_ID,
+            isinstance(difficulty, (int, float, np.floating))
+            and not isinstance(difficulty, bool)
+            and 0.0 <= float(difficulty) <= 1.0,
+            f"difficulty must be a number in [0, 1], got {difficulty!r}",
+        )
+        self.difficulty = float(difficulty)
+
     @property
     def max_steps(self) -> int:
         """Steps in the scenario's horizon."""
@@ -569,7 +590,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
             raise ValueError(
                 f"{ENV_ID}: unknown scenario {spec!r}; valid: {sorted(SCENARIO_NAMES)} or a PlatoonScenario"
             )
-        sc = make_scenario(spec, self.np_random, self.n_vehicles)
+        sc = make_scenario(spec, self.np_random, self.n_vehicles, self.difficulty)
         if sc.kind != self.kind or sc.n_vehicles != self.n_vehicles:
             raise ValueError(
                 f"{ENV_ID}: scenario {sc.name!r} ({sc.kind}, N = {sc.n_vehicles}) does not fit this "
@@ -600,6 +621,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         self._u_cmd_prev = np.zeros(self.n_vehicles)
         self._delta_prev = np.zeros(self.n_vehicles)
         self._clipped_total = 0
+        self._done = False
         self._last_cost = 0.0
         self._min_gap_episode = math.inf
         if not hasattr(self, "_info_keys"):
@@ -614,6 +636,11 @@ class PlatoonEnv(RenderMixin, gym.Env):
     def step(self, action):
         if self.scenario is None:
             raise RuntimeError(f"{ENV_ID}: call reset() before step()")
+        if self._done:
+            raise RuntimeError(
+                f"{ENV_ID}: the episode has ended (terminated or truncated at the scenario's end, "
+                f"t = {self.time:.2f} s); call reset()"
+            )
         a, n_clipped = check_action(ENV_ID, action, (self._n_act,))
         self._clipped_total += n_clipped
         umin, umax = self.u_limits
@@ -646,6 +673,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
             remaining = max(self._n_steps - self._k, 0)
             reward -= self.cost.collision_penalty + self.cost.cost_cap * self.dt * remaining
         truncated = (not terminated) and self._k >= self._n_steps
+        self._done = terminated or truncated
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), terminated, truncated, info
@@ -681,4 +709,131 @@ _VALID_KWARGS = (
     "nominal_params",
     "cost",
     "max_substep",
+    "difficulty",
 )
+
+
+# Vehicle parameters the fuzzer scales (PlatoonVehicleParams documents only > 0 for these):
+# half to twice the Table 1 value.
+_FUZZ_PARAM_SCALES = (
+    "M",
+    "I_z",
+    "l_f",
+    "l_r",
+    "h_g",
+    "C_f",
+    "C_r",
+    "k_r",
+    "k_d",
+    "length",
+    "width",
+)
+
+
+def _fuzz_params(rng: np.random.Generator) -> dict[str, float]:
+    base = PlatoonVehicleParams()
+    picks = rng.choice(len(_FUZZ_PARAM_SCALES), size=int(rng.integers(1, 4)), replace=False)
+    over = {
+        _FUZZ_PARAM_SCALES[j]: float(getattr(base, _FUZZ_PARAM_SCALES[j]) * rng.uniform(0.5, 2.0))
+        for j in picks
+    }
+    r = rng.uniform()
+    if r < 0.2:
+        over["u_min"] = float(rng.uniform(-15.0, -1.0))
+        over["u_max"] = float(rng.uniform(0.5, 8.0))
+    elif r < 0.4:
+        over["drag_compensation"] = float(rng.uniform(0.0, 1.0))
+        over["jerk_max"] = float(10 ** rng.uniform(0.0, 9.0))
+    elif r < 0.6:
+        over["mu"] = float(rng.uniform(0.1, 1.2))
+        over["delta_max"] = float(rng.uniform(0.05, 0.6))
+    return over
+
+
+def _fuzz_scenario(rng: np.random.Generator) -> PlatoonScenario:
+    """A fully random scenario inside :data:`SCENARIO_BOUNDS` (string or formation kind)."""
+    duration = float(rng.uniform(0.5, 60.0))
+    v_max = float(rng.uniform(1.0, 50.0))
+    v0 = float(rng.uniform(0.0, min(v_max, 40.0)))
+    n_lanes = int(rng.integers(1, 8))
+    lane_width = float(rng.uniform(2.5, 5.0))
+    common: dict[str, Any] = {
+        "name": "fuzz",
+        "duration": duration,
+        "dt": float(rng.choice([0.005, 0.01, 0.02, 0.05, 0.1])),
+        "tau": float(rng.uniform(0.05, 1.0)),
+        "mu": float(rng.uniform(0.1, 1.2)),
+        "spacing": str(rng.choice(["constant", "timegap"])),
+        "standstill_gap": float(rng.uniform(0.0, 50.0)),
+        "time_gap": float(rng.uniform(0.0, 3.0)),
+        "v0": v0,
+        "v_max": v_max,
+        "target_lane_y": float(rng.uniform(-20.0, 20.0)),
+        "n_lanes": n_lanes,
+        "lane_width": lane_width,
+    }
+    if rng.uniform() < 0.7:
+        n = int(rng.integers(2, 33))
+        times = np.unique(np.round(np.sort(rng.uniform(0.0, duration, int(rng.integers(0, 6)))), 6))
+        return PlatoonScenario(
+            kind="string",
+            n_vehicles=n,
+            leader_accel=tuple((float(t), float(rng.uniform(-15.0, 15.0))) for t in times),
+            gap_offsets=tuple(float(g) for g in rng.uniform(-3.0, 10.0, n - 1)),
+            speed_offsets=tuple(float(s) for s in rng.uniform(-5.0, 5.0, n - 1)),
+            leader_x0=float(rng.uniform(-1e4, 1e4)),
+            **common,
+        )
+    n = int(rng.integers(2, 9))
+    half = 0.5 * n_lanes * lane_width
+    y0 = common["target_lane_y"]
+    layout = tuple(
+        (float(-12.0 * i + rng.uniform(-3.0, 3.0)), float(y0 + rng.uniform(-half, half)), float(v))
+        for i, v in enumerate(rng.uniform(0.0, 40.0, n))
+    )
+    return PlatoonScenario(
+        kind="formation",
+        n_vehicles=n,
+        leader_accel=(),
+        centre_spacing=float(rng.uniform(0.0, 100.0)),
+        layout=layout,
+        v_ref=float(rng.uniform(0.0, 40.0)),
+        leader_x0=float(rng.uniform(-50.0, 100.0)),
+        **common,
+    )
+
+
+def fuzz_kwargs(rng: np.random.Generator) -> dict[str, Any]:
+    """Random ``gym.make`` kwargs inside the documented ranges (benchmarks/fuzz_envs.py and the
+    Hypothesis tests): a named, random-family or fully random scenario (string kind with 2-32
+    vehicles and any leader profile up to ±15 m/s², or formation kind with 2-8 vehicles
+    anywhere on the road), N, τ, dt and sub-step overrides, cost weights and true/nominal
+    vehicle-parameter overrides.  Draws that break a documented rule (e.g. ``n_vehicles`` for
+    a formation scenario) are refused with ``ValueError`` at construction."""
+    kw: dict[str, Any] = {}
+    r = rng.uniform()
+    if r < 0.35:
+        kw["scenario"] = "random"
+    elif r < 0.6:
+        kw["scenario"] = str(rng.choice([s for s in SCENARIO_NAMES if s != "random"]))
+    else:
+        kw["scenario"] = _fuzz_scenario(rng)
+    if isinstance(kw["scenario"], str) and rng.uniform() < 0.5:
+        kw["n_vehicles"] = int(rng.integers(2, 33))
+    if rng.uniform() < 0.5:
+        kw["tau"] = float(rng.uniform(0.05, 1.0))
+    if rng.uniform() < 0.5:
+        kw["dt"] = float(rng.choice([0.001, 0.005, 0.01, 0.02, 0.05, 0.1]))
+    if rng.uniform() < 0.3:
+        kw["max_substep"] = float(10 ** rng.uniform(-3.0, -2.0))
+    if rng.uniform() < 0.4:
+        names = [f.name for f in dataclasses.fields(PlatoonCost)]
+        picks = rng.choice(len(names), size=int(rng.integers(1, 4)), replace=False)
+        kw["cost"] = {
+            names[j]: float(getattr(PlatoonCost(), names[j]) * rng.uniform(0.0, 10.0))
+            for j in picks
+        }
+    for key in ("params", "nominal_params"):
+        if rng.uniform() < 0.4:
+            kw[key] = _fuzz_params(rng)
+    return kw

@@ -99,6 +99,11 @@ SCENARIO_BOUNDS: dict[str, Bound] = {
     "lane_width": Bound(2.5, 5.0, "m", "road lanes (3.5-3.75 m highways)"),
 }
 
+#: Range of the random family's ``difficulty`` (:meth:`PlatoonScenario.sample`).
+_DIFFICULTY_BOUND: dict[str, Bound] = {
+    "difficulty": Bound(0.0, 1.0, "-", "curriculum scale of the random family; 1 = the full family")
+}
+
 # Formation spec §6 placeholder layout (X0, Y0 in the paper's right-positive frame, v0).
 FORMATION_LAYOUT = (
     ("A", 40.0, -3.75, 18.0),
@@ -291,7 +296,9 @@ class PlatoonScenario:
 
     # ------------------------------------------------------------------ randomized families
     @classmethod
-    def sample(cls, rng: np.random.Generator, n_vehicles: int = 6) -> PlatoonScenario:
+    def sample(
+        cls, rng: np.random.Generator, n_vehicles: int = 6, difficulty: float = 1.0
+    ) -> PlatoonScenario:
         """A training scenario (string kind) drawn from ``rng`` (the env's ``np_random``).
 
         Distributions (uniform unless stated): τ in [0.1, 0.5] s; μ in [0.4, 1.0]; spacing
@@ -300,7 +307,15 @@ class PlatoonScenario:
         in ±1 m/s; leader profile: 1–4 segments from t in [0, 3] s, each lasting [1, 5] s with
         acceleration in [−2, 1.5] m/s², then (p = 0.3) hard braking from t in [2, 10] s at
         [0.6, 0.9] μ g (at most 8) m/s² to a stop; 20 s at dt = 0.05 s.
+
+        ``difficulty`` d in [0, 1] (a training curriculum, env kwarg ``difficulty``) scales the
+        drawn initial gap errors, speed offsets, leader segment accelerations and braking
+        deceleration by d (the braking branch still ends at a standstill); every other draw is
+        unchanged and the random stream is the same, so d = 1 (the default, and what
+        evaluate.py's held-out seeds use) is exactly the family above.
         """
+        check_bounds("PlatoonScenario.sample", {"difficulty": difficulty}, _DIFFICULTY_BOUND)
+        d = float(difficulty)
         tau = float(rng.uniform(0.1, 0.5))
         mu = float(rng.uniform(0.4, 1.0))
         if rng.uniform() < 0.5:
@@ -309,18 +324,18 @@ class PlatoonScenario:
             spacing, h, L = "timegap", float(rng.uniform(0.5, 1.5)), float(rng.uniform(2.0, 5.0))
         v0 = float(rng.uniform(10.0, 30.0))
         nf = n_vehicles - 1
-        gap_offsets = tuple(float(g) for g in rng.uniform(-0.2, 0.2, nf) * (L + h * v0))
-        speed_offsets = tuple(float(s) for s in rng.uniform(-1.0, 1.0, nf))
+        gap_offsets = tuple(float(g) for g in rng.uniform(-0.2, 0.2, nf) * (L + h * v0) * d)
+        speed_offsets = tuple(float(s) for s in rng.uniform(-1.0, 1.0, nf) * d)
         segs = []
         t = float(rng.uniform(0.0, 3.0))
         for _ in range(int(rng.integers(1, 5))):
-            segs.append((t, float(rng.uniform(-2.0, 1.5))))
+            segs.append((t, float(rng.uniform(-2.0, 1.5)) * d))
             t += float(rng.uniform(1.0, 5.0))
             segs.append((t, 0.0))
             t += float(rng.uniform(0.0, 2.0))
         if rng.uniform() < 0.3:
             tb = float(rng.uniform(2.0, 10.0))
-            decel = min(float(rng.uniform(0.6, 0.9)) * mu * 9.8, 8.0)
+            decel = min(float(rng.uniform(0.6, 0.9)) * mu * 9.8, 8.0) * d
             segs = [s for s in segs if s[0] < tb] + [(tb, -decel)]
         # merge equal times (keep the last) and sort
         merged: dict[float, float] = {}
@@ -419,11 +434,15 @@ SCENARIO_NAMES = tuple(SCENARIOS)
 
 
 def make_scenario(
-    name: str | PlatoonScenario, rng: np.random.Generator, n_vehicles: int | None = None
+    name: str | PlatoonScenario,
+    rng: np.random.Generator,
+    n_vehicles: int | None = None,
+    difficulty: float = 1.0,
 ) -> PlatoonScenario:
     """Scenario by name (random families draw from ``rng``) or a :class:`PlatoonScenario` as is.
 
-    ``n_vehicles`` overrides the named string scenarios' N (and sets the random family's N).
+    ``n_vehicles`` overrides the named string scenarios' N (and sets the random family's N);
+    ``difficulty`` is the ``"random"`` family's curriculum scale (:meth:`PlatoonScenario.sample`).
     """
     if isinstance(name, PlatoonScenario):
         return name
@@ -432,7 +451,7 @@ def make_scenario(
             f"unknown Platoon scenario {name!r}; valid: {sorted(SCENARIOS)} or a PlatoonScenario"
         )
     if name == "random":
-        return PlatoonScenario.sample(rng, n_vehicles or 6)
+        return PlatoonScenario.sample(rng, n_vehicles or 6, difficulty)
     if name == "formation-random":
         return PlatoonScenario.sample_formation(rng)
     sc = SCENARIOS[name]

@@ -5,7 +5,7 @@
 # Trained on the "random" string family (N = 6: leader + 5 followers, tau 0.1-0.5 s, mu 0.4-1,
 # constant or time-gap spacing, leader profiles with hard braking; dt = 50 ms, 20 s episodes).
 Platoon-v0:
-  n_timesteps: !!float 4e5
+  n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   n_envs: 16
   normalize: "{'norm_obs': True, 'norm_reward': True}"

@@ -265,3 +265,20 @@ def test_pretrain_entry_imitates_the_reference_controller(tmp_path, capsys):
             ]
         )
     assert e.value.code == 2 and "no controller 'nope'" in capsys.readouterr().err
+
+
+def test_shipped_platoon_agent_holds_the_string_without_collision():
+    """The claims README quotes for the shipped Platoon-v0 agent (N = 6): no collision on the
+    textbook's Example 19.2 string, with a peak spacing error under the issue's 0.3 m bound for
+    the Table 19.2 controller, and none on the first held-out random seeds evaluate.py uses."""
+    agents = shipped_agents("Platoon-v0")
+    if "sb3-ppo" not in agents:
+        pytest.skip("no Platoon-v0 agent shipped")
+    policy = agents["sb3-ppo"]()
+    env = gym.make("Platoon-v0", scenario="string")
+    m = rollout(env, policy, seed=0, policy_name="sb3-ppo").metrics
+    assert m["collision"] == 0 and m["steps"] == 1000 and m["tracking_max_m"] < 0.3, m
+    env = gym.make("Platoon-v0", scenario="random")
+    for seed in (1000, 1001, 1002):
+        m = rollout(env, policy, seed=seed, policy_name="sb3-ppo").metrics
+        assert m["collision"] == 0 and m["steps"] == 400, (seed, m)

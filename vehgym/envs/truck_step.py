@@ -378,10 +378,12 @@ def _step_row(
     return False
 
 
-#: Rows from which the vector env steps its sub-envs on all cores (numba ``prange``); below
-#: it the thread start costs more than it saves.  Both paths run :func:`_step_row` per row, so
-#: their results are bit-identical (tests/test_vector_envs.py).
-PARALLEL_MIN_ROWS = 32
+#: Rows from which the vector env steps its sub-envs on all cores (numba ``prange``, threads:
+#: ``NUMBA_NUM_THREADS``).  Both paths run :func:`_step_row` per row, so their results are
+#: bit-identical (tests/test_parallel_kernels.py).  Measured under heavy load on the 2-core
+#: development machine, the threads made N = 64 3x slower (they wait for each other) and
+#: N = 1024 1.2x faster: hence the high threshold; NUMBA_NUM_THREADS=1 turns them off.
+PARALLEL_MIN_ROWS = 256
 
 
 @numba.njit(cache=True)

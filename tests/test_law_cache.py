@@ -59,10 +59,14 @@ def test_round_trip_gives_the_same_law(small, tmp_path, monkeypatch):
     answers = [(built.locate_scan(th), disk.locate_scan(th)) for th in thetas]
     assert all(a == b for a, b in answers)
     assert 0 < sum(a >= 0 for a, _ in answers) < len(answers)
-    # other sets: another key, another file (no collision)
+    # other sets (a rebuilt law): another key, whose entry replaces the old one; another law's
+    # entry stays
+    first = _only_file(tmp_path)
     qp, key, sets, counts, moves, _ = small
+    ExplicitLaw.cached("test_law_other", key, qp, sets[:20], counts[:20], n_out=3)
     _, src3 = ExplicitLaw.cached("test_law", key, qp, sets[:30], counts[:30], n_out=3)
-    assert src3 == "built" and len(list(tmp_path.glob("test_law-*.npz"))) == 2
+    assert src3 == "built" and _only_file(tmp_path) != first
+    assert len(list(tmp_path.glob("test_law_other-*.npz"))) == 1
 
 
 @pytest.mark.parametrize("damage", ["garbage", "truncated", "empty"])

@@ -10,7 +10,8 @@ Where: ``$VEHGYM_CACHE_DIR`` if set (an empty value turns the cache off), else
 ``$XDG_CACHE_HOME/vehgym`` or ``~/.cache/vehgym``.  Safety: a file is written to a temporary
 name and renamed into place (no reader sees half a file); a file that does not load (truncated,
 corrupted: the ``.npz`` zip members carry CRC-32 checks), holds another key or fails the
-caller's check is ignored and rewritten; an unwritable cache dir only costs the rebuild.
+caller's check is ignored and rewritten; writing an entry removes the same law's entries under
+older keys (one entry per law); an unwritable cache dir only costs the rebuild.
 """
 
 from __future__ import annotations
@@ -69,6 +70,12 @@ def _write(path: Path, key: str, arrays: dict[str, np.ndarray]) -> bool:
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
+        # entries of the same law under an older key (a rebuilt law, a changed design) would
+        # never be read again: remove them, so the cache holds one entry per law
+        stem = path.name.rsplit("-", 1)[0]
+        for old in path.parent.glob(f"{stem}-*.npz"):
+            if old != path and old.name.rsplit("-", 1)[0] == stem:
+                old.unlink(missing_ok=True)
         return True
     except OSError:
         return False

@@ -94,7 +94,9 @@ def init(address: str | None = None, num_cpus: int | None = None) -> None:
         "runtime_env": runtime_env(address),
     }
     if address is None:
-        ray.init(num_cpus=num_cpus, include_dashboard=False, **common)
+        # "local": always a fresh instance, even where RAY_ADDRESS or a `ray start` cluster
+        # exists (those need --address auto, so a default run never lands on a shared cluster)
+        ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, **common)
     else:
         ray.init(address=address, **common)
 

@@ -399,6 +399,24 @@ def test_half_car_adaptive_beats_locked_and_thesis(surface):
     assert info["distance_ratio"] <= 1.07
 
 
+def test_half_car_front_and_rear_on_different_roads():
+    """Half car across surface changes (front and rear on different roads for 2.15 m at each
+    change, per-wheel estimators on torque-balance samples).  μ-jump: shorter than the PI and
+    the exact-cancellation thesis laws (measured 1.114 vs 1.127 / 1.170).  Snow → dry: the
+    change hides at the held snow slip as on seed 1005; measured 1.023 (1.304 without the
+    dither)."""
+    jump = run(BEST, scenario="mu-jump", model="half-car")[0]
+    for c in ("pid", "exact-cancellation"):
+        ref = run(c, scenario="mu-jump", model="half-car")[0]
+        assert jump["stopping_distance"] < ref["stopping_distance"], c
+    snow_dry = run(BEST, scenario=SNOW_DRY, model="half-car")[0]
+    for info in (jump, snow_dry):
+        assert info["terminated"] and info["lock_time"] == 0.0
+        assert info["stopping_distance"] < info["locked_distance"]
+    assert jump["distance_ratio"] <= 1.13
+    assert snow_dry["distance_ratio"] <= 1.05
+
+
 # ------------------------------------------------------------------------ contracts
 
 

@@ -81,7 +81,8 @@ def test_native_vector_equals_single_envs(env_id, mode, setting):
     )
     assert venv.metadata["autoreset_mode"] == mode
     rng = np.random.default_rng(0)
-    actions = rng.uniform(-1.0, 1.0, size=(STEPS, n, *venv.single_action_space.shape))
+    # beyond [-1, 1] now and then: the clipping and its count in info must match too
+    actions = rng.uniform(-1.2, 1.2, size=(STEPS, n, *venv.single_action_space.shape))
     obs0, ref = _single_reference(env_id, kwargs, seeds, actions, mode)
     obs, _ = venv.reset(seed=11)
     np.testing.assert_array_equal(obs, obs0)
@@ -187,9 +188,10 @@ def test_disabled_autoreset_needs_an_explicit_partial_reset(env_id):
     venv.close()
 
 
-def test_check_batch_actions_clips_and_names_rows():
+def test_check_batch_actions_leaves_clipping_to_the_kernel_and_names_rows():
+    # the kernels clip and count (info["action_clipped"]): out-of-range entries pass unchanged
     a = check_batch_actions("X", [[2.0, -3.0], [0.5, 0.1]], 2, (2,))
-    np.testing.assert_array_equal(a, [[1.0, -1.0], [0.5, 0.1]])
+    np.testing.assert_array_equal(a, [[2.0, -3.0], [0.5, 0.1]])
     with pytest.raises(ValueError, match=r"sub-envs \[0\]"):
         check_batch_actions("X", [[np.inf, 0.0], [0.0, 0.0]], 2, (2,))
 

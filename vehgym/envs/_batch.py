@@ -68,7 +68,8 @@ class BatchCore(Protocol):
 
     def step_rows(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         """Advance sub-envs ``rows`` by one control step with their ``actions`` (already checked
-        to be finite, shape ``(len(rows), *action_shape)``); returns (reward, terminated,
+        to be finite, shape ``(len(rows), *action_shape)``, not clipped: the core clips and
+        counts, as the single env does); returns (reward, terminated,
         truncated), each of shape ``(len(rows),)``."""
         ...
 
@@ -123,7 +124,9 @@ def step_buffers(m: int, n_obs: int, n_info: int) -> tuple[np.ndarray, ...]:
 
 
 def check_batch_actions(env_id: str, actions: Any, n: int, shape: tuple[int, ...]) -> np.ndarray:
-    """``actions`` as a float64 ``(n, *shape)`` array clipped to [-1, 1].
+    """``actions`` as a float64 ``(n, *shape)`` array, *not* clipped: the step kernels clip to
+    [-1, 1] themselves and count the clipped entries (``info["action_clipped"]``), as the single
+    envs do.
 
     Raises ``ValueError`` naming the env and the offending sub-envs on a wrong shape or on a
     NaN/inf entry (the single envs' contract, batched).
@@ -139,7 +142,7 @@ def check_batch_actions(env_id: str, actions: Any, n: int, shape: tuple[int, ...
             f"{env_id} (vector): non-finite action in sub-envs {np.flatnonzero(bad).tolist()}: "
             f"{a[bad].tolist()}"
         )
-    return np.clip(a, -1.0, 1.0)
+    return a
 
 
 class RowTable(Protocol):
@@ -208,7 +211,7 @@ class RowEnvBatch:
         raise NotImplementedError
 
     def _kernel(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
-        """One step of ``rows`` (int64) with finite clipped ``actions``: (observations
+        """One step of ``rows`` (int64) with finite, unclipped ``actions``: (observations
         (len(rows), n_obs) float32, info columns (len(rows), n_info), rewards, terminated,
         truncated)."""
         raise NotImplementedError

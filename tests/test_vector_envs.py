@@ -31,6 +31,12 @@ SHORT: dict[str, list[dict]] = {
         # half car: two wheels, front and rear on their own road segments
         {"scenario": "random", "v0": 6.0, "max_episode_steps": 400, "model": "half-car"},
     ],
+    "LateralTracking-v0": [
+        # straight roads and a time limit: random steering rates stay on track for 40 steps
+        {"scenario": "random", "curvature_scale": 0.0, "max_episode_steps": 40},
+        # each sub-env its own random road; random steering leaves the lane (off track, spin)
+        {"scenario": "random", "max_episode_steps": 1200},
+    ],
 }
 STEPS = 500
 
@@ -245,3 +251,25 @@ def test_train_py_native_vec_env_is_the_batched_env_behind_the_sb3_adapter(env_i
     obs, rew, done, infos = venv.step(np.zeros((3, *venv.action_space.shape)))
     assert obs.shape[0] == 3 and rew.shape == (3,) and len(infos) == 3
     venv.close()
+
+
+def test_preview_walk_equals_the_direct_heading_sums():
+    """mean_curvature_grid walks the segments once for all preview points (a profiled hot spot):
+    each value must equal, bitwise, the direct per-point sum it replaced, and the road's heading
+    change over the interval (RoadPath.heading, the closed form in numpy) to 1e-12."""
+    from vehgym.envs.lateral_roads import make_scenario
+    from vehgym.models.road_path import _heading_change, mean_curvature_grid
+
+    rng = np.random.default_rng(3)
+    for kind in ("random", "random-clothoid", "paper"):
+        sc = make_scenario(kind, rng, 20.8, 0.01, 1.0)
+        seg = sc.path.kernel_arrays
+        for s0 in (0.0, 1e-3, 41.6, 207.9, 350.0, float(seg[0][-1]) + 5.0):
+            ds, n = 0.52, 40
+            out = np.empty(n)
+            mean_curvature_grid(*seg, s0, ds, n, out)
+            th = [_heading_change(*seg, s0 + j * ds) for j in range(n + 1)]
+            direct = np.array([(th[j + 1] - th[j]) / ds for j in range(n)])
+            np.testing.assert_array_equal(out, direct)
+            heading = sc.path.heading(s0 + ds * np.arange(n + 1))
+            np.testing.assert_allclose(out, np.diff(heading) / ds, rtol=0, atol=1e-12)

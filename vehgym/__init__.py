@@ -30,6 +30,7 @@ def _register() -> None:
         register(
             id="LateralTracking-v0",
             entry_point="vehgym.envs.lateral_tracking:LateralTrackingEnv",
+            vector_entry_point="vehgym.envs.lateral_batch:LateralTrackingVectorEnv",
             # 30 s at dt = 0.025 s (spec §5 [GUESS]); the env also truncates at its scenario's
             # end itself, so this is only a safety net (pass max_episode_steps when changing dt)
             max_episode_steps=1200,

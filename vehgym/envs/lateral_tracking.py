@@ -117,13 +117,12 @@ import math
 from typing import Any
 
 import gymnasium as gym
-import numba
 import numpy as np
 from gymnasium import spaces
 
 from ..models import lateral as lm
-from ..models.lateral_params import PAPER_SPEED, STATE_NAMES, LateralConstraints, LateralParams
-from ..models.road_path import curvature_at, mean_curvature_grid
+from ..models.lateral_params import PAPER_SPEED, LateralConstraints, LateralParams
+from ..models.road_path import mean_curvature_grid
 from ._rendering import RenderMixin
 from ._validation import (
     check_action,
@@ -136,13 +135,19 @@ from ._validation import (
     require,
 )
 from .lateral_roads import SCENARIOS, LateralScenario, make_scenario
+from .lateral_step import (
+    INFO_KEYS,
+    PAPER_Q,
+    PAPER_R,
+    LateralRows,
+    LateralStepConfig,
+    observe_rows,
+    step_rows,
+)
 
 __all__ = ["LateralTrackingEnv", "OBS_NAMES", "OBS_INDEX", "PAPER_Q", "PAPER_R", "ENV_ID"]
 
 ENV_ID = "LateralTracking-v0"
-#: Stage weights (spec §3.1), order [e_y, v_y, e_ψ, ψ̇, δ]; R on δ̇.
-PAPER_Q = np.array([40.0, 1.0, 1.0, 1.0, 20.0])
-PAPER_R = 2.0
 _STATE_OBS = (
     ("e_y", -5.0, 5.0),
     ("v_y", -10.0, 10.0),
@@ -160,8 +165,6 @@ _BOUND_KEYS = (
     "delta_rate_max",
     "gamma_max",
 )
-_AUX = {name: i for i, name in enumerate(lm.AUX_NAMES)}
-_CONSTRAINED = STATE_NAMES  # e_y, v_y, e_psi, yaw_rate, delta (+ delta_rate, the input)
 
 
 def _obs_layout(points: int) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
@@ -177,131 +180,9 @@ OBS_NAMES, _, _ = _obs_layout(20)
 OBS_INDEX = {name: i for i, name in enumerate(OBS_NAMES)}
 
 
-_INFO_KEYS = (
-    "t",
-    "s",
-    "gamma",
-    *(f"{n}{suffix}" for n in _CONSTRAINED for suffix in ("", "_bound", "_violated")),
-    "delta_rate",
-    "delta_rate_bound",
-    "delta_rate_violated",
-    "a_y",
-    "a_y_paper",
-    "a_y_bound",
-    "a_y_violated",
-    "constraint_violated",
-    "max_constraint_ratio",
-    "sat_f",
-    "sat_r",
-    "alpha_r",
-    "stage_cost",
-    "off_track",
-    "spin",
-    "outside_guarantee",
-    "action_clipped",
-    "action_clipped_total",
-    "obs_clipped",
-)
-_II = {k: i for i, k in enumerate(_INFO_KEYS)}
-_I_T, _I_S, _I_GAMMA = _II["t"], _II["s"], _II["gamma"]
-_I_DR, _I_DR_BOUND, _I_DR_VIOL = (
-    _II["delta_rate"],
-    _II["delta_rate_bound"],
-    _II["delta_rate_violated"],
-)
-_I_AY, _I_AYP, _I_AYB, _I_AYV = _II["a_y"], _II["a_y_paper"], _II["a_y_bound"], _II["a_y_violated"]
-_I_VIOL, _I_RATIO, _I_COST = (
-    _II["constraint_violated"],
-    _II["max_constraint_ratio"],
-    _II["stage_cost"],
-)
-_I_SATF, _I_SATR, _I_ALPHAR = _II["sat_f"], _II["sat_r"], _II["alpha_r"]
-_I_OFF, _I_SPIN = _II["off_track"], _II["spin"]
-_I_OUTSIDE, _I_CLIP = _II["outside_guarantee"], _II["action_clipped"]
-_I_CLIP_TOTAL, _I_OBSCLIP = _II["action_clipped_total"], _II["obs_clipped"]
-_I_X0 = _II["e_y"]
-_A_AY, _A_SATF, _A_SATR, _A_ALPHAR = _AUX["a_y"], _AUX["sat_f"], _AUX["sat_r"], _AUX["alpha_r"]
-_Q0, _Q1, _Q2, _Q3, _Q4 = (float(q) for q in PAPER_Q)
-
-
-@numba.njit(cache=True)
-def _observe_kernel(
-    x,
-    u,
-    vx,
-    p,
-    seg_s,
-    seg_k,
-    seg_dk,
-    ds,
-    xmax,
-    lo,
-    hi,
-    term_ey,
-    alpha_r_peak,
-    ay_max,
-    dx,
-    aux,
-    pv,
-    obs,
-    ib,
-):
-    """Plant outputs, preview, clipped observation and the info numbers at state ``x``."""
-    gamma = curvature_at(seg_s, seg_k, seg_dk, x[5])
-    lm._deriv(x, u, gamma, vx, p, dx, aux)
-    mean_curvature_grid(seg_s, seg_k, seg_dk, x[5], ds, pv.shape[0], pv)
-    nclip = 0
-    for i in range(obs.shape[0]):
-        if i < 5:
-            v = x[i]
-        elif i == 5:
-            v = gamma
-        else:
-            v = pv[i - 6]
-        if v < lo[i]:
-            obs[i] = lo[i]
-            nclip += 1
-        elif v > hi[i]:
-            obs[i] = hi[i]
-            nclip += 1
-        else:
-            obs[i] = v
-    ib[_I_S] = x[5]
-    ib[_I_GAMMA] = gamma
-    ratio = 0.0
-    for i in range(5):
-        r = abs(x[i]) / xmax[i]
-        if r > ratio:
-            ratio = r
-        ib[_I_X0 + 3 * i] = x[i]
-        ib[_I_X0 + 3 * i + 1] = xmax[i]
-        ib[_I_X0 + 3 * i + 2] = 1.0 if r > 1.0 else 0.0
-    ib[_I_DR] = u
-    ay = aux[_A_AY]
-    ib[_I_AY] = ay
-    ib[_I_AYP] = vx * x[3]
-    ib[_I_AYB] = ay_max
-    ib[_I_AYV] = 1.0 if abs(ay) > ay_max else 0.0
-    ib[_I_VIOL] = 1.0 if ratio > 1.0 else 0.0
-    ib[_I_RATIO] = ratio
-    ib[_I_SATF] = aux[_A_SATF]
-    ib[_I_SATR] = aux[_A_SATR]
-    ib[_I_ALPHAR] = aux[_A_ALPHAR]
-    cost = (
-        _Q0 * x[0] * x[0]
-        + _Q1 * x[1] * x[1]
-        + _Q2 * x[2] * x[2]
-        + _Q3 * x[3] * x[3]
-        + _Q4 * x[4] * x[4]
-        + PAPER_R * u * u
-    )
-    for i in range(6):
-        if not math.isfinite(x[i]):
-            cost = math.nan
-    ib[_I_COST] = cost
-    ib[_I_OFF] = 1.0 if abs(x[0]) > term_ey else 0.0
-    ib[_I_SPIN] = 1.0 if (abs(aux[_A_ALPHAR]) > alpha_r_peak or abs(x[2]) > 0.5 * math.pi) else 0.0
-    ib[_I_OBSCLIP] = nclip
+_INFO_KEYS = INFO_KEYS
+_ROW0 = np.zeros(1, dtype=np.int64)  # the single env is row 0 of its one-row table
+_I_GAMMA = INFO_KEYS.index("gamma")
 
 
 class LateralTrackingEnv(RenderMixin, gym.Env):
@@ -410,16 +291,29 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
 
         self.scenario: LateralScenario | None = None
         self._renderer = None
-        self._x = np.zeros(lm.N_STATES)
-        self._aux = np.zeros(lm.N_AUX)
-        self._dx = np.zeros(lm.N_STATES)
-        self._pv = np.zeros(self.preview_points)
-        self._obs_buf = np.zeros(6 + self.preview_points, np.float32)
-        self._ib = np.zeros(len(_INFO_KEYS))
         self._term_ey = self.termination_multiple * self.constraints.e_y_max
-        self._clipped_total = 0
-        self._u = 0.0
-        self._k = 0
+        # The state lives in a one-row table stepped by the kernel the vector env also uses
+        # (lateral_step.py: one definition of the step).
+        self._rows = LateralRows.zeros(1)
+        self._step_cfg = LateralStepConfig(
+            v_x=self.v_x,
+            dt=self.dt,
+            h=self._h,
+            n_sub=self._nsub,
+            preview_ds=self.v_x * self.dt * self.preview_stride,
+            term_ey=self._term_ey,
+            alpha_r_peak=float(self._alpha_r_peak),
+            a_y_max=float(self.constraints.a_y_max),
+            delta_rate_max=float(self.delta_rate_max),
+            cost_ref=self.cost_ref,
+            cost_cap=self.cost_cap,
+            violation_penalty=self.violation_penalty,
+            x_max=np.ascontiguousarray(self._xmax, dtype=np.float64),
+            obs_low=low,
+            obs_high=high,
+        )
+        self._ib = np.zeros(len(_INFO_KEYS))
+        self._a = np.zeros((1, 1))  # the action as the kernel takes it
 
     # ------------------------------------------------------------------ what controllers read
     @property
@@ -436,6 +330,27 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
     def time(self) -> float:
         return self._k * self.dt
 
+    # the single env's state: views of its kernel row
+    @property
+    def _x(self) -> np.ndarray:
+        return self._rows.X[0]
+
+    @property
+    def _aux(self) -> np.ndarray:
+        return self._rows.AUX[0]
+
+    @property
+    def _u(self) -> float:
+        return float(self._rows.U[0])
+
+    @property
+    def _k(self) -> int:
+        return int(self._rows.K[0])
+
+    @property
+    def _clipped_total(self) -> int:
+        return int(self._rows.CLIPPED[0])
+
     def preview(self, n: int) -> np.ndarray:
         """Curvature (1/m) held over each of the next ``n`` control intervals, the current one first.
 
@@ -449,36 +364,14 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
         return out
 
     # ------------------------------------------------------------------ internals
-    def _observe(self, n_clipped: int) -> np.ndarray:
-        """Fill the observation and the info buffer from the current state (one compiled call)."""
-        _observe_kernel(
-            self._x,
-            self._u,
-            self.v_x,
-            self._P,
-            *self._arrays,
-            self.v_x * self.dt * self.preview_stride,
-            self._xmax,
-            self._obs_low,
-            self._obs_high,
-            self._term_ey,
-            self._alpha_r_peak,
-            self.constraints.a_y_max,
-            self._dx,
-            self._aux,
-            self._pv,
-            self._obs_buf,
-            self._ib,
-        )
-        ib = self._ib
-        ib[_I_T] = self._k * self.dt
-        ib[_I_DR_BOUND] = self.delta_rate_max
-        ib[_I_DR_VIOL] = float(n_clipped > 0)
-        assert self.scenario is not None  # reset() sets it before any observation
-        ib[_I_OUTSIDE] = float(self.scenario.outside_guarantee)
-        ib[_I_CLIP] = float(n_clipped)
-        ib[_I_CLIP_TOTAL] = float(self._clipped_total)
-        return self._obs_buf.copy()
+    def _observe(self, n_clipped: int = 0) -> np.ndarray:
+        """Observation (and the info buffer) at the current state, as at a reset (one compiled
+        call; ``n_clipped`` must be 0: a step's clip count comes from the step kernel)."""
+        if n_clipped:
+            raise ValueError("_observe reports a reset; a step's clipping comes from step_rows")
+        obs, info = observe_rows(self._rows, _ROW0, self._step_cfg)
+        self._ib = info[0]
+        return obs[0]
 
     def _info(self) -> dict[str, float]:
         return dict(zip(_INFO_KEYS, self._ib.tolist(), strict=True))
@@ -502,7 +395,7 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
         )
         self._arrays = self.scenario.path.kernel_arrays
         self._max_steps = episode_steps(ENV_ID, self.scenario.duration, self.dt)
-        self._x = np.zeros(lm.N_STATES)
+        x = np.zeros(lm.N_STATES)
         if options and "state" in options:
             x0 = np.asarray(options["state"], dtype=float).ravel()
             require(
@@ -510,11 +403,17 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
                 x0.shape == (5,) and bool(np.all(np.isfinite(x0))),
                 f"reset option 'state' must be 5 finite numbers [e_y, v_y, e_psi, yaw_rate, delta], got {options['state']!r}",
             )
-            self._x[:5] = x0
-        self._u = 0.0
-        self._k = 0
-        self._clipped_total = 0
-        obs = self._observe(0)
+            x[:5] = x0
+        self._rows.start(
+            0,
+            x,
+            self._P,
+            self._arrays,
+            self.scenario.outside_guarantee,
+            self._max_steps,
+            self._max_steps,
+        )
+        obs = self._observe()
         if self.render_mode == "human":
             self.render()
         return obs, self._info()
@@ -523,36 +422,19 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
         if self.scenario is None:
             raise RuntimeError(f"{ENV_ID}: call reset() before step()")
         # Fast path for the common case (a finite (1,) array); everything else, and every error
-        # message, goes through the shared validation.
+        # message, goes through the shared validation.  The kernel clips and counts.
         if type(action) is np.ndarray and action.shape == (1,) and math.isfinite(action[0]):
-            a0 = float(action[0])
-            n_clipped = int(a0 > 1.0 or a0 < -1.0)
-            a0 = 1.0 if a0 > 1.0 else (-1.0 if a0 < -1.0 else a0)
+            self._a[0, 0] = action[0]
         else:
-            a, n_clipped = check_action(ENV_ID, action, (1,))
-            a0 = float(a[0])
-        self._clipped_total += n_clipped
-        self._u = a0 * self.delta_rate_max
-        lm._step_one(self._x, self._u, self.v_x, self._P, *self._arrays, self._h, self._nsub)
-        self._k += 1
-        obs = self._observe(n_clipped)
-        ib = self._ib
-        if not math.isfinite(ib[_I_COST]):
-            raise FloatingPointError(
-                f"{ENV_ID}: plant state became non-finite at t = {self.time:.3f} s: {self._x}"
-            )
-        reward = (
-            -min(ib[_I_COST] / self.cost_ref, self.cost_cap) - self.violation_penalty * ib[_I_VIOL]
+            check_action(ENV_ID, action, (1,))
+            self._a[0, 0] = np.asarray(action, dtype=np.float64)[0]
+        obs, info, reward, term, trunc = step_rows(
+            self._rows, self._a, _ROW0, self._step_cfg, ENV_ID
         )
-        terminated = bool(ib[_I_OFF] or ib[_I_SPIN])
-        truncated = (not terminated) and self._k >= self.max_steps
-        if terminated:
-            remaining = max(self.max_steps - self._k, 0)
-            reward -= (self.cost_cap + self.violation_penalty) * remaining
-        info = self._info()
+        self._ib = info[0]
         if self.render_mode == "human":
             self.render()
-        return obs, float(reward), terminated, bool(truncated), info
+        return obs[0], float(reward[0]), bool(term[0]), bool(trunc[0]), self._info()
 
     # ------------------------------------------------------------------ rendering
     def _make_renderer(self):

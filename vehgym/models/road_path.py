@@ -190,12 +190,38 @@ def mean_curvature_grid(seg_s, seg_k, seg_dk, s0, ds, n, out):
 
     This is the held curvature that makes the linear model's heading-error update exact for the
     path's heading change over each interval (the ZOH disturbance of a preview).
+
+    The grid points increase (ds > 0), so one walk over the segments serves all of them: the
+    heading at a point is the running sum of the whole segments before it plus the part of the
+    one it lies in, summed in the order :func:`_heading_change` sums, so each value is bitwise
+    the same as ``_heading_change`` at that point (one pass instead of n + 1; a profiled hot
+    spot of ``LateralTracking-v0``'s observation).  ``ds <= 0`` falls back to the direct sums.
     """
-    prev = _heading_change(seg_s, seg_k, seg_dk, s0)
-    for j in range(n):
-        nxt = _heading_change(seg_s, seg_k, seg_dk, s0 + (j + 1) * ds)
-        out[j] = (nxt - prev) / ds
-        prev = nxt
+    if not ds > 0.0:
+        prev = _heading_change(seg_s, seg_k, seg_dk, s0)
+        for j in range(n):
+            nxt = _heading_change(seg_s, seg_k, seg_dk, s0 + (j + 1) * ds)
+            out[j] = (nxt - prev) / ds
+            prev = nxt
+        return
+    nseg = seg_s.shape[0]
+    k = 0
+    whole = 0.0  # heading change over the whole segments 0..k-1
+    prev = 0.0
+    for j in range(n + 1):
+        s = s0 + j * ds
+        if s <= seg_s[0]:
+            th = 0.0
+        else:
+            while k + 1 < nseg and seg_s[k + 1] < s:
+                sig = seg_s[k + 1] - seg_s[k]
+                whole += seg_k[k] * sig + 0.5 * seg_dk[k] * sig * sig
+                k += 1
+            sig = s - seg_s[k]
+            th = whole + (seg_k[k] * sig + 0.5 * seg_dk[k] * sig * sig)
+        if j > 0:
+            out[j - 1] = (th - prev) / ds
+        prev = th
 
 
 @numba.njit(cache=True)

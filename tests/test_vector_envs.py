@@ -37,6 +37,12 @@ SHORT: dict[str, list[dict]] = {
         # each sub-env its own random road; random steering leaves the lane (off track, spin)
         {"scenario": "random", "max_episode_steps": 1200},
     ],
+    "Platoon-v0": [
+        # string family, 5 vehicles: each sub-env its own tau, mu, spacing policy, leader
+        {"scenario": "random", "n_vehicles": 5, "max_episode_steps": 40},
+        # formation family: random steering ends episodes by collision or road departure
+        {"scenario": "formation-random"},
+    ],
 }
 STEPS = 500
 
@@ -273,3 +279,42 @@ def test_preview_walk_equals_the_direct_heading_sums():
             np.testing.assert_array_equal(out, direct)
             heading = sc.path.heading(s0 + ds * np.arange(n + 1))
             np.testing.assert_allclose(out, np.diff(heading) / ds, rtol=0, atol=1e-12)
+
+
+def test_platoon_batch_needs_one_platoon_size_and_kind():
+    """Sub-envs draw their own scenarios (tau, mu, spacing, leader) within one platoon size and
+    kind; a scenario that would change the spaces is refused with a clear error."""
+    from vehgym.envs.platoon_step import PlatoonRows
+
+    venv = gym.make_vec(
+        "Platoon-v0", 3, vectorization_mode="vector_entry_point", scenario="random", n_vehicles=5
+    )
+    obs, info = venv.reset(seed=0)
+    assert obs.shape == (3, 4 + 16 * 4)  # globals + 4 followers
+    assert len(set(obs[:, 0].tolist())) == 3  # each sub-env its own powertrain lag tau
+    assert "spacing_4" in info and "spacing_5" not in info
+    with pytest.raises(ValueError, match="does not fit"):
+        venv.reset(options={"scenario": "formation"})
+    with pytest.raises(ValueError, match="same n_vehicles"):
+        PlatoonRows.zeros(2, 5).copy_row(0, PlatoonRows.zeros(1, 6))
+    venv.close()
+
+
+@pytest.mark.parametrize("env_id", ["LateralTracking-v0", "Platoon-v0"])
+def test_train_py_cli_trains_on_the_native_vector_env(env_id, tmp_path):
+    """train.py --vec-env native end to end: a few PPO updates on the batched env, saved."""
+    pytest.importorskip("stable_baselines3")
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "train.py"
+    spec = importlib.util.spec_from_file_location("vehgym_train_script_cli", path)
+    train = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(train)
+    argv = ["--env", env_id, "--algo", "ppo", "--timesteps", "256", "--n-envs", "4"]
+    argv += ["--vec-env", "native", "--out", str(tmp_path / "a"), "--run-dir", str(tmp_path)]
+    argv += ["--eval-freq", "0", "--checkpoint-freq", "0", "--no-progress"]
+    argv += ["--hyperparams", "n_steps=64", "batch_size=64", "n_epochs=1"]
+    model, record = train.train(train.parse_args(argv), argv)
+    assert (tmp_path / "a" / env_id / "ppo.zip").exists()
+    assert model.num_timesteps >= 256 and model.get_env().num_envs == 4

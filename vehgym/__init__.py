@@ -39,6 +39,7 @@ def _register() -> None:
         register(
             id="Platoon-v0",
             entry_point="vehgym.envs.platoon:PlatoonEnv",
+            vector_entry_point="vehgym.envs.platoon_batch:PlatoonVectorEnv",
             # no max_episode_steps: the env truncates at its scenario's end (dt varies by scenario)
         )
 

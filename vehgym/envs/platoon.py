@@ -180,7 +180,6 @@ from gymnasium import spaces
 
 from ..models import platoon as pm
 from ..models.platoon_params import PlatoonVehicleParams
-from ._platoon_kernel import AGG_NAMES, post_step, pre_step
 from ._rendering import RenderMixin
 from ._validation import (
     check_action,
@@ -190,10 +189,31 @@ from ._validation import (
     require,
 )
 from .platoon_scenarios import SCENARIO_NAMES, SCENARIOS, PlatoonScenario, make_scenario
+from .platoon_step import (
+    N_SC,
+    SC_AWIN_HI,
+    SC_AWIN_LO,
+    SC_CENTRE,
+    SC_DURATION,
+    SC_GAP0,
+    SC_H,
+    SC_LENGTH,
+    SC_ROAD_HALF,
+    SC_STANDSTILL,
+    SC_TARGET_Y,
+    SC_TAU,
+    SC_WIDTH,
+    PlatoonRows,
+    PlatoonStepConfig,
+    info_keys,
+    observe_rows,
+    step_rows,
+)
 
 __all__ = ["PlatoonEnv", "PlatoonCost", "OBS_NAMES", "OBS_INDEX", "VEHICLE_FIELDS", "obs_layout"]
 
 ENV_ID = "Platoon-v0"
+_ROW0 = np.zeros(1, dtype=np.int64)  # the single env is row 0 of its one-row table
 _GLOBAL = (
     ("tau", 0.0, 1.0),
     ("time_gap", 0.0, 3.0),
@@ -367,17 +387,42 @@ class PlatoonEnv(RenderMixin, gym.Env):
 
         self.scenario: PlatoonScenario | None = None
         self._sc: PlatoonScenario = template  # the active scenario once reset (internal alias)
-        self._min_gap_episode = math.inf
         self._done = False
-        self._ap_old = np.zeros(self.n_vehicles)
-        self._d_old = np.zeros(self.n_vehicles)
         self._renderer = None
-        self._k = 0
-        self._x = np.zeros((self.n_vehicles, pm.N_STATES))
-        self._u = np.zeros((self.n_vehicles, pm.N_INPUTS))
-        self._aux = np.zeros((self.n_vehicles, pm.N_AUX))
-        self._dx = np.zeros((self.n_vehicles, pm.N_STATES))
         self._last_info: dict[str, float] = {}
+        # The state lives in a one-row table stepped by the kernel the vector env also uses
+        # (platoon_step.py: one definition of the step).
+        self._rows = PlatoonRows.zeros(1, self.n_vehicles)
+        self._info_keys = info_keys(self.n_vehicles)
+        c = self.cost
+        self._step_cfg = PlatoonStepConfig(
+            dt=self.dt,
+            h=self._h,
+            n_sub=self._nsub,
+            prescribed=template.prescribed_leader,
+            steer=self._steer,
+            ctrl=self._ctrl.astype(np.int64),
+            u_min=float(base_true.u_min),
+            u_max=float(base_true.u_max),
+            delta_max=float(base_true.delta_max),
+            weights=np.array(
+                [
+                    c.q_gap,
+                    c.q_speed,
+                    c.q_lat,
+                    c.q_heading,
+                    c.r_u,
+                    c.r_jerk,
+                    c.r_steer_rate,
+                    c.cost_cap,
+                ],
+                dtype=np.float64,
+            ),
+            collision_penalty=float(c.collision_penalty),
+            obs_low=low,
+            obs_high=high,
+            n_info=len(self._info_keys),
+        )
 
     # ------------------------------------------------------------------ construction helpers
     @staticmethod
@@ -427,6 +472,19 @@ class PlatoonEnv(RenderMixin, gym.Env):
     def time(self) -> float:
         return self._k * self.dt
 
+    # the single env's state: views of its kernel row
+    @property
+    def _x(self) -> np.ndarray:
+        return self._rows.X[0]
+
+    @property
+    def _u(self) -> np.ndarray:
+        return self._rows.U[0]
+
+    @property
+    def _k(self) -> int:
+        return int(self._rows.K[0])
+
     @property
     def u_limits(self) -> tuple[float, float]:
         """(u_min, u_max) of the acceleration command, m/s² (nominal = the action map)."""
@@ -468,113 +526,10 @@ class PlatoonEnv(RenderMixin, gym.Env):
         k = self._k
         return float(self._lx[k]), float(self._lv[k]), float(self._la[k])
 
-    def _set_prescribed_leader(self) -> None:
-        k = self._k
-        row = self._x[0]
-        row[0] = self._lx[k]
-        row[1] = self._sc.target_lane_y
-        row[2] = 0.0
-        row[3] = self._lv[k]
-        row[4] = 0.0
-        row[5] = 0.0
-        row[6] = self._la[k]
-        self._u[0, 0] = self._la[k]
-        self._u[0, 1] = 0.0
-
-    def _build_info_keys(self) -> None:
-        n = self.n_vehicles
-        keys: list[str] = []
-        for k in range(1, n):
-            keys += [f"spacing_error_{k}", f"gap_{k}", f"spacing_{k}"]
-        for i in range(n):
-            keys += [
-                f"speed_{i}",
-                f"accel_{i}",
-                f"u_{i}",
-                f"delta_{i}",
-                f"lateral_error_{i}",
-                f"yaw_rate_{i}",
-                f"yaw_rate_limit_{i}",
-            ]
-        keys += list(AGG_NAMES)
-        self._info_keys = tuple(keys)
-        self._info_buf = np.zeros(len(keys))
-        self._obs_buf = np.zeros(len(self.obs_names), np.float32)
-        self._acc = np.zeros(n)
-        c = self.cost
-        self._w = np.array(
-            [
-                c.q_gap,
-                c.q_speed,
-                c.q_lat,
-                c.q_heading,
-                c.r_u,
-                c.r_jerk,
-                c.r_steer_rate,
-                c.cost_cap,
-            ]
-        )
-
-    def _post(self, dt: float, n_clipped: int):
-        """Observation, stage cost, safety flags and info after the state update (one kernel)."""
-        sc = self._sc
-        k = self._k
-        lead = np.array([self._lx[k], self._lv[k], self._la[k]])
-        glob = np.array(
-            [
-                self.model.nominal.tau,
-                sc.time_gap if sc.spacing == "timegap" else 0.0,
-                self._standstill_gap,
-                min(self.time / sc.duration, 1.0),
-            ]
-        )
-        cost, collision, departure, n_obs_clip = post_step(
-            self._x,
-            self._u,
-            self._P,
-            self._acc,
-            self._aux,
-            self._dx,
-            sc.prescribed_leader,
-            float(self._la[k]),
-            lead,
-            sc.target_lane_y,
-            sc.centre_spacing,
-            self._length,
-            self._width,
-            sc.standstill_gap,
-            sc.time_gap if sc.spacing == "timegap" else 0.0,
-            self._road_half,
-            self._ctrl,
-            self._u_cmd_prev,
-            self._delta_prev,
-            self._ap_old,
-            self._d_old,
-            dt,
-            self._w,
-            glob,
-            self._obs_low,
-            self._obs_high,
-            self._awin,
-            self._obs_buf,
-            self._info_buf,
-        )
-        self._last_cost = float(cost)
-        self._obs_clipped = int(n_obs_clip)
-        info: dict[str, float] = {"t": self.time}
-        info.update(zip(self._info_keys, self._info_buf.tolist(), strict=True))
-        self._min_gap_episode = min(self._min_gap_episode, info["min_gap"])
-        info["min_gap_episode"] = float(self._min_gap_episode)
-        info["accel_window_min"] = float(self._awin[0])
-        info["accel_window_max"] = float(self._awin[1])
-        info["stage_cost"] = self._last_cost
-        uc = self._u[self._ctrl, 0]
-        info["effort"] = float(np.sqrt(np.mean(uc * uc)))
-        info["action_clipped"] = float(n_clipped)
-        info["action_clipped_total"] = float(self._clipped_total)
-        info["obs_clipped"] = float(self._obs_clipped)
+    def _info(self, row: np.ndarray) -> dict[str, float]:
+        info = dict(zip(self._info_keys, row.tolist(), strict=True))
         self._last_info = info
-        return self._obs_buf.copy(), info, bool(collision), bool(departure)
+        return info
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -611,27 +566,36 @@ class PlatoonEnv(RenderMixin, gym.Env):
         )
         self._n_steps = episode_steps(ENV_ID, sc.duration, self.dt)
         self._lx, self._lv, self._la = sc.leader_state(np.arange(self._n_steps + 2) * self.dt)
-        self._k = 0
         lay = sc.initial_layout(self.n_vehicles, self._length)
-        self._x = np.zeros((self.n_vehicles, pm.N_STATES))
-        self._x[:, 0], self._x[:, 1], self._x[:, 3] = lay[:, 0], lay[:, 1], lay[:, 2]
-        self._u = np.zeros((self.n_vehicles, pm.N_INPUTS))
-        if sc.prescribed_leader:
-            self._set_prescribed_leader()
-        self._u_cmd_prev = np.zeros(self.n_vehicles)
-        self._delta_prev = np.zeros(self.n_vehicles)
-        self._clipped_total = 0
+        x = np.zeros((self.n_vehicles, pm.N_STATES))
+        x[:, 0], x[:, 1], x[:, 3] = lay[:, 0], lay[:, 1], lay[:, 2]
+        u = np.zeros((self.n_vehicles, pm.N_INPUTS))
+        if sc.prescribed_leader:  # the leader at t = 0 of its profile
+            x[0] = [self._lx[0], sc.target_lane_y, 0.0, self._lv[0], 0.0, 0.0, self._la[0]]
+            u[0] = [self._la[0], 0.0]
+        h = sc.time_gap if sc.spacing == "timegap" else 0.0
+        scal = np.zeros(N_SC)
+        scal[SC_TARGET_Y], scal[SC_CENTRE] = sc.target_lane_y, sc.centre_spacing
+        scal[SC_LENGTH], scal[SC_WIDTH] = self._length, self._width
+        scal[SC_GAP0], scal[SC_H], scal[SC_ROAD_HALF] = sc.standstill_gap, h, self._road_half
+        scal[SC_AWIN_LO], scal[SC_AWIN_HI] = self._awin[0], self._awin[1]
+        scal[SC_TAU], scal[SC_STANDSTILL] = self.model.nominal.tau, self._standstill_gap
+        scal[SC_DURATION] = sc.duration
+        self._rows.start(
+            0,
+            x,
+            u,
+            self._P[0],
+            (self._lx, self._lv, self._la),
+            scal,
+            self._n_steps,
+            self._n_steps,
+        )
         self._done = False
-        self._last_cost = 0.0
-        self._min_gap_episode = math.inf
-        if not hasattr(self, "_info_keys"):
-            self._build_info_keys()
-        self._ap_old = self._x[:, 6].copy()
-        self._d_old = np.zeros(self.n_vehicles)
-        obs, info, _, _ = self._post(0.0, 0)
+        obs, info = observe_rows(self._rows, _ROW0, self._step_cfg)
         if self.render_mode == "human":
             self.render()
-        return obs, info
+        return obs[0], self._info(info[0])
 
     def step(self, action):
         if self.scenario is None:
@@ -641,42 +605,13 @@ class PlatoonEnv(RenderMixin, gym.Env):
                 f"{ENV_ID}: the episode has ended (terminated or truncated at the scenario's end, "
                 f"t = {self.time:.2f} s); call reset()"
             )
-        a, n_clipped = check_action(ENV_ID, action, (self._n_act,))
-        self._clipped_total += n_clipped
-        umin, umax = self.u_limits
-        pre_step(
-            a,
-            self._u,
-            self._x,
-            self._ctrl,
-            self._steer,
-            umin,
-            umax,
-            self.delta_max,
-            self._ap_old,
-            self._d_old,
-        )
-        pm._rk4_batch(self._x, self._u, self._P, self._h, self._nsub)
-        self._k += 1
-        if self._sc.prescribed_leader:
-            self._set_prescribed_leader()
-        if not np.isfinite(self._x).all():
-            raise FloatingPointError(
-                f"{ENV_ID}: plant state became non-finite at t = {self.time:.3f} s"
-            )
-        self._u_cmd_prev = self._u[:, 0].copy()
-        self._delta_prev = self._u[:, 1].copy()
-        obs, info, collision, departure = self._post(self.dt, n_clipped)
-        reward = -self.dt * self._last_cost
-        terminated = collision or departure
-        if terminated:
-            remaining = max(self._n_steps - self._k, 0)
-            reward -= self.cost.collision_penalty + self.cost.cost_cap * self.dt * remaining
-        truncated = (not terminated) and self._k >= self._n_steps
-        self._done = terminated or truncated
+        check_action(ENV_ID, action, (self._n_act,))  # shape, finiteness; the kernel clips
+        a = np.asarray(action, dtype=np.float64).reshape(1, self._n_act)
+        obs, info, reward, term, trunc = step_rows(self._rows, a, _ROW0, self._step_cfg, ENV_ID)
+        self._done = bool(term[0] or trunc[0])
         if self.render_mode == "human":
             self.render()
-        return obs, float(reward), terminated, truncated, info
+        return obs[0], float(reward[0]), bool(term[0]), bool(trunc[0]), self._info(info[0])
 
     # ------------------------------------------------------------------ rendering
     def _make_renderer(self):

@@ -1,0 +1,437 @@
+"""The control step of ``Platoon-v0`` as one compiled kernel over sub-envs.
+
+The single env (``PlatoonEnv``, one row) and the native vector env (``platoon_batch``, N
+rows) both step through :func:`step_rows` and start episodes through :func:`observe_rows`, so
+the action map (``_platoon_kernel.pre_step``), the plant integration of every vehicle
+(``vehgym.models.platoon`` RK4), the prescribed leader, the observation, stage cost, safety
+checks and per-vehicle info (``_platoon_kernel.post_step``), the reward, termination
+(collision, road departure), truncation and the remaining ``info`` entries have one
+definition.  Their meaning is documented in the ``platoon`` module docstring.
+
+A row is one whole platoon of ``n_vehicles`` vehicles.  State of N sub-envs
+(:class:`PlatoonRows`, sub-env on axis 0): vehicle states ``X`` (N, n_vehicles, 7), applied
+inputs ``U`` (N, n_vehicles, 2), auxiliary outputs ``AUX``, accelerations ``ACC``, packed true
+parameters ``P`` (τ and μ come from each sub-env's scenario), the leader's x / v / a on the
+control grid ``LX`` / ``LV`` / ``LA`` (padded with the last value), the scenario's numbers
+``SC`` (columns ``SC_*``), step counter ``K``, the scenario's step count ``MAX_STEPS``, the
+truncation step ``TRUNC_STEPS``, the previous commands ``UCMD_PREV`` / ``DPREV`` (observed),
+the powertrain state and steer before the step ``AP_OLD`` / ``D_OLD`` (jerk and steer rate),
+the running minimum gap ``MIN_GAP`` and the clipped-action count ``CLIPPED``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numba
+import numpy as np
+
+from ..models import platoon as pm
+from ..models.platoon_params import N_PARAMS
+from ._batch import non_finite_error, step_buffers
+from ._platoon_kernel import AGG_NAMES, N_AGG, post_step, pre_step
+
+__all__ = [
+    "EXTRA_KEYS",
+    "PlatoonRows",
+    "PlatoonStepConfig",
+    "info_keys",
+    "observe_rows",
+    "step_rows",
+]
+
+#: info entries after ``t`` and :func:`post_step`'s entries, in the kernel's column order.
+EXTRA_KEYS: tuple[str, ...] = (
+    "min_gap_episode",
+    "accel_window_min",
+    "accel_window_max",
+    "stage_cost",
+    "effort",
+    "action_clipped",
+    "action_clipped_total",
+    "obs_clipped",
+)
+_N_EXTRA = len(EXTRA_KEYS)
+_N_AGG = N_AGG
+# columns of PlatoonRows.SC (the scenario's numbers, per sub-env)
+SC_TARGET_Y, SC_CENTRE, SC_LENGTH, SC_WIDTH, SC_GAP0, SC_H, SC_ROAD_HALF = 0, 1, 2, 3, 4, 5, 6
+SC_AWIN_LO, SC_AWIN_HI, SC_TAU, SC_STANDSTILL, SC_DURATION = 7, 8, 9, 10, 11
+N_SC = 12
+
+
+def info_keys(n_vehicles: int) -> tuple[str, ...]:
+    """Every info entry of an ``n_vehicles`` platoon, in the kernel's column order."""
+    keys: list[str] = ["t"]
+    for k in range(1, n_vehicles):
+        keys += [f"spacing_error_{k}", f"gap_{k}", f"spacing_{k}"]
+    for i in range(n_vehicles):
+        keys += [
+            f"speed_{i}",
+            f"accel_{i}",
+            f"u_{i}",
+            f"delta_{i}",
+            f"lateral_error_{i}",
+            f"yaw_rate_{i}",
+            f"yaw_rate_limit_{i}",
+        ]
+    return (*keys, *AGG_NAMES, *EXTRA_KEYS)
+
+
+@dataclass(frozen=True)
+class PlatoonStepConfig:
+    """What the step needs from the env's configuration (SI units); the same for every sub-env
+    of a vector env (its kwargs fix N, the scenario kind and so the spaces)."""
+
+    dt: float  # control period, s
+    h: float  # RK4 sub-step, s
+    n_sub: int
+    prescribed: bool  # vehicle 0 is the prescribed leader (string kind)
+    steer: bool  # the action has a steer entry per vehicle (formation kind)
+    ctrl: np.ndarray  # (nc,) intp: controlled vehicle indices
+    u_min: float  # m/s^2, the action map
+    u_max: float
+    delta_max: float  # rad
+    weights: np.ndarray  # (8,) q_gap q_speed q_lat q_heading r_u r_jerk r_steer_rate cost_cap
+    collision_penalty: float
+    obs_low: np.ndarray  # float32 bounds of the observation space
+    obs_high: np.ndarray
+    n_info: int
+
+    @cached_property
+    def scalars(self) -> np.ndarray:
+        return np.array(
+            [
+                self.dt,
+                self.h,
+                self.u_min,
+                self.u_max,
+                self.delta_max,
+                self.collision_penalty,
+            ]
+        )
+
+
+@dataclass
+class PlatoonRows:
+    """Per-sub-env arrays (see the module docstring); leader grids grow to the longest episode."""
+
+    X: np.ndarray
+    U: np.ndarray
+    AUX: np.ndarray
+    ACC: np.ndarray
+    P: np.ndarray
+    LX: np.ndarray
+    LV: np.ndarray
+    LA: np.ndarray
+    SC: np.ndarray
+    K: np.ndarray
+    MAX_STEPS: np.ndarray
+    TRUNC_STEPS: np.ndarray
+    UCMD_PREV: np.ndarray
+    DPREV: np.ndarray
+    AP_OLD: np.ndarray
+    D_OLD: np.ndarray
+    MIN_GAP: np.ndarray
+    CLIPPED: np.ndarray
+
+    @classmethod
+    def zeros(cls, n: int, n_vehicles: int, grid_length: int = 1) -> PlatoonRows:
+        nv = n_vehicles
+        return cls(
+            X=np.zeros((n, nv, pm.N_STATES)),
+            U=np.zeros((n, nv, pm.N_INPUTS)),
+            AUX=np.zeros((n, nv, pm.N_AUX)),
+            ACC=np.zeros((n, nv)),
+            P=np.zeros((n, N_PARAMS)),
+            LX=np.zeros((n, grid_length)),
+            LV=np.zeros((n, grid_length)),
+            LA=np.zeros((n, grid_length)),
+            SC=np.zeros((n, N_SC)),
+            K=np.zeros(n, dtype=np.int64),
+            MAX_STEPS=np.zeros(n, dtype=np.int64),
+            TRUNC_STEPS=np.zeros(n, dtype=np.int64),
+            UCMD_PREV=np.zeros((n, nv)),
+            DPREV=np.zeros((n, nv)),
+            AP_OLD=np.zeros((n, nv)),
+            D_OLD=np.zeros((n, nv)),
+            MIN_GAP=np.full(n, np.inf),
+            CLIPPED=np.zeros(n, dtype=np.int64),
+        )
+
+    @property
+    def n_vehicles(self) -> int:
+        return int(self.X.shape[1])
+
+    def start(
+        self,
+        i: int,
+        x0: np.ndarray,
+        u0: np.ndarray,
+        params: np.ndarray,
+        leader: tuple[np.ndarray, np.ndarray, np.ndarray],
+        sc: np.ndarray,
+        max_steps: int,
+        trunc_steps: int,
+    ) -> None:
+        """Load a new episode into row ``i``: vehicle states ``x0`` (n_vehicles, 7), inputs
+        ``u0``, packed true ``params``, the leader's x, v, a on the control grid, the scenario's
+        numbers ``sc`` (``SC_*`` columns)."""
+        m = len(leader[0])
+        if m > self.LX.shape[1]:
+            pad = ((0, 0), (0, m - self.LX.shape[1]))
+            self.LX = np.pad(self.LX, pad, mode="edge")
+            self.LV = np.pad(self.LV, pad, mode="edge")
+            self.LA = np.pad(self.LA, pad, mode="edge")
+        for grid, sig in zip((self.LX, self.LV, self.LA), leader, strict=True):
+            grid[i, :m], grid[i, m:] = sig, sig[-1]
+        self.X[i] = x0
+        self.U[i] = u0
+        self.P[i] = params
+        self.SC[i] = sc
+        self.K[i] = 0
+        self.MAX_STEPS[i] = max_steps
+        self.TRUNC_STEPS[i] = trunc_steps
+        self.UCMD_PREV[i] = 0.0
+        self.DPREV[i] = 0.0
+        self.AP_OLD[i] = x0[:, 6]
+        self.D_OLD[i] = 0.0
+        self.MIN_GAP[i] = np.inf
+        self.CLIPPED[i] = 0
+
+    def copy_row(self, i: int, other: PlatoonRows, j: int = 0) -> None:
+        """Copy row ``j`` of ``other`` (a table of the same platoon size) into row ``i``."""
+        if other.n_vehicles != self.n_vehicles:
+            raise ValueError(
+                f"Platoon-v0: a sub-env's platoon has {other.n_vehicles} vehicles, the batch "
+                f"{self.n_vehicles}: every sub-env of a vector env needs the same n_vehicles"
+            )
+        self.start(  # the grids are padded with their last value: copying all of them is exact
+            i,
+            other.X[j],
+            other.U[j],
+            other.P[j],
+            (other.LX[j], other.LV[j], other.LA[j]),
+            other.SC[j],
+            int(other.MAX_STEPS[j]),
+            int(other.TRUNC_STEPS[j]),
+        )
+        for name in ("AUX", "ACC", "K", "UCMD_PREV", "DPREV", "AP_OLD", "D_OLD", "MIN_GAP"):
+            getattr(self, name)[i] = getattr(other, name)[j]
+        self.CLIPPED[i] = other.CLIPPED[j]
+
+
+@numba.njit(cache=True)
+def _pairwise_sum(a, lo, n):
+    """numpy's pairwise summation of a[lo:lo+n] (``np.add.reduce`` on a contiguous float64
+    array), reproduced operation for operation so the effort entry is bitwise numpy's.
+
+    Only numpy's two leaf cases (n < 8, n <= 128): a platoon has at most 32 vehicles.  Not
+    recursive on purpose: numba's on-disk cache of a recursive function crashes when loaded.
+    """
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+        r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+        i = 8
+        while i < n - (n % 8):
+            r0 += a[lo + i]
+            r1 += a[lo + i + 1]
+            r2 += a[lo + i + 2]
+            r3 += a[lo + i + 3]
+            r4 += a[lo + i + 4]
+            r5 += a[lo + i + 5]
+            r6 += a[lo + i + 6]
+            r7 += a[lo + i + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += a[lo + i]
+            i += 1
+        return res
+    raise ValueError("_pairwise_sum: more than 128 terms (numpy would split them)")
+
+
+@numba.njit(cache=True)
+def _observe_row(
+    r, j, dt_ctrl, dt, n_clipped, X, U, AUX, ACC, P, LX, LV, LA, SC, K, UCMD_PREV, DPREV,
+    AP_OLD, D_OLD, MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, dx, lead, glob, sq, OBS, INFO
+):  # fmt: skip
+    """Observation and info of row ``r`` after its state update into ``OBS[j]`` / ``INFO[j]``
+    (``dt`` = 0 at a reset: no jerk or steer rate yet); returns (cost, collision, departure)."""
+    k = K[r]
+    sc = SC[r]
+    lead[0], lead[1], lead[2] = LX[r, k], LV[r, k], LA[r, k]
+    t = k * dt_ctrl
+    glob[0] = sc[SC_TAU]
+    glob[1] = sc[SC_H]
+    glob[2] = sc[SC_STANDSTILL]
+    frac = t / sc[SC_DURATION]
+    glob[3] = 1.0 if 1.0 < frac else frac  # Python's min(frac, 1.0)
+    ib = INFO[j]
+    n_post = ib.shape[0] - 1 - _N_EXTRA
+    cost, collision, departure, n_obs_clip = post_step(
+        X[r],
+        U[r],
+        P[r : r + 1],
+        ACC[r],
+        AUX[r],
+        dx,
+        prescribed,
+        LA[r, k],
+        lead,
+        sc[SC_TARGET_Y],
+        sc[SC_CENTRE],
+        sc[SC_LENGTH],
+        sc[SC_WIDTH],
+        sc[SC_GAP0],
+        sc[SC_H],
+        sc[SC_ROAD_HALF],
+        ctrl,
+        UCMD_PREV[r],
+        DPREV[r],
+        AP_OLD[r],
+        D_OLD[r],
+        dt,
+        w,
+        glob,
+        lo,
+        hi,
+        sc[SC_AWIN_LO : SC_AWIN_HI + 1],
+        OBS[j],
+        ib[1 : 1 + n_post],
+    )
+    ib[0] = t
+    min_gap = ib[1 + n_post - _N_AGG]  # AGG_NAMES[0]
+    MIN_GAP[r] = min_gap if min_gap < MIN_GAP[r] else MIN_GAP[r]  # Python's min(running, now)
+    e = 1 + n_post
+    ib[e] = MIN_GAP[r]
+    ib[e + 1] = sc[SC_AWIN_LO]
+    ib[e + 2] = sc[SC_AWIN_HI]
+    ib[e + 3] = cost
+    nc = ctrl.shape[0]
+    for c in range(nc):
+        uc = U[r, ctrl[c], 0]
+        sq[c] = uc * uc
+    ib[e + 4] = math.sqrt(_pairwise_sum(sq, 0, nc) / nc)  # RMS command: np.sqrt(np.mean(u²))
+    ib[e + 5] = n_clipped
+    ib[e + 6] = CLIPPED[r]
+    ib[e + 7] = n_obs_clip
+    return cost, collision, departure
+
+
+@numba.njit(cache=True)
+def _observe_rows(
+    rows, dt_ctrl, X, U, AUX, ACC, P, LX, LV, LA, SC, K, UCMD_PREV, DPREV, AP_OLD, D_OLD,
+    MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, OBS, INFO
+):  # fmt: skip
+    nv = X.shape[1]
+    dx = np.empty((nv, X.shape[2]))
+    lead = np.empty(3)
+    glob = np.empty(4)
+    sq = np.empty(ctrl.shape[0])
+    for j in range(rows.shape[0]):
+        _observe_row(
+            rows[j], j, dt_ctrl, 0.0, 0, X, U, AUX, ACC, P, LX, LV, LA, SC, K, UCMD_PREV, DPREV,
+            AP_OLD, D_OLD, MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, dx, lead, glob, sq,
+            OBS, INFO
+        )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _step_rows(
+    rows, A, X, U, AUX, ACC, P, LX, LV, LA, SC, K, MAX_STEPS, TRUNC_STEPS, UCMD_PREV, DPREV,
+    AP_OLD, D_OLD, MIN_GAP, CLIPPED, c, n_sub, prescribed, steer, ctrl, w, lo, hi, OBS, INFO,
+    REW, TERM, TRUNC
+):  # fmt: skip
+    dt, h, umin, umax, dmax, pen = c[0], c[1], c[2], c[3], c[4], c[5]
+    cap = w[7]
+    nv = X.shape[1]
+    n_act = A.shape[1]
+    dx = np.empty((nv, X.shape[2]))
+    lead = np.empty(3)
+    glob = np.empty(4)
+    sq = np.empty(ctrl.shape[0])
+    a = np.empty(n_act)
+    for j in range(rows.shape[0]):
+        r = rows[j]
+        n_clipped = 0
+        for q in range(n_act):
+            v = min(max(A[j, q], -1.0), 1.0)
+            if v != A[j, q]:
+                n_clipped += 1
+            a[q] = v
+        CLIPPED[r] += n_clipped
+        pre_step(a, U[r], X[r], ctrl, steer, umin, umax, dmax, AP_OLD[r], D_OLD[r])
+        pm._rk4_batch(X[r], U[r], P[r : r + 1], h, n_sub)
+        K[r] += 1
+        k = K[r]
+        sc = SC[r]
+        if prescribed:  # the leader follows the scenario's profile exactly
+            X[r, 0, 0] = LX[r, k]
+            X[r, 0, 1] = sc[SC_TARGET_Y]
+            X[r, 0, 2] = 0.0
+            X[r, 0, 3] = LV[r, k]
+            X[r, 0, 4] = 0.0
+            X[r, 0, 5] = 0.0
+            X[r, 0, 6] = LA[r, k]
+            U[r, 0, 0] = LA[r, k]
+            U[r, 0, 1] = 0.0
+        for i in range(nv):
+            for q in range(X.shape[2]):
+                if not np.isfinite(X[r, i, q]):
+                    return j  # the caller raises, naming the sub-env
+        for i in range(nv):
+            UCMD_PREV[r, i] = U[r, i, 0]
+            DPREV[r, i] = U[r, i, 1]
+        cost, collision, departure = _observe_row(
+            r, j, dt, dt, n_clipped, X, U, AUX, ACC, P, LX, LV, LA, SC, K, UCMD_PREV, DPREV,
+            AP_OLD, D_OLD, MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, dx, lead, glob, sq,
+            OBS, INFO
+        )  # fmt: skip
+        reward = -dt * cost
+        terminated = collision or departure
+        if terminated:
+            remaining = max(MAX_STEPS[r] - k, 0)
+            reward -= pen + cap * dt * remaining
+        REW[j] = reward
+        TERM[j] = terminated
+        TRUNC[j] = (not terminated) and k >= TRUNC_STEPS[r]
+    return -1
+
+
+def observe_rows(
+    s: PlatoonRows, rows: np.ndarray, cfg: PlatoonStepConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """(observations, info columns) of freshly started rows."""
+    obs, info, _, _, _ = step_buffers(len(rows), len(cfg.obs_low), cfg.n_info)
+    _observe_rows(
+        rows, cfg.dt, s.X, s.U, s.AUX, s.ACC, s.P, s.LX, s.LV, s.LA, s.SC, s.K, s.UCMD_PREV,
+        s.DPREV, s.AP_OLD, s.D_OLD, s.MIN_GAP, s.CLIPPED, cfg.prescribed, cfg.ctrl, cfg.weights,
+        cfg.obs_low, cfg.obs_high, obs, info
+    )  # fmt: skip
+    return obs, info
+
+
+def step_rows(
+    s: PlatoonRows, actions: np.ndarray, rows: np.ndarray, cfg: PlatoonStepConfig, env_id: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One control step of ``rows`` with finite, unclipped normalized ``actions``
+    (len(rows), n_act): (observations, info columns, rewards, terminated, truncated)."""
+    obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), cfg.n_info)
+    bad = _step_rows(
+        rows, np.ascontiguousarray(actions, dtype=np.float64), s.X, s.U, s.AUX, s.ACC, s.P,
+        s.LX, s.LV, s.LA, s.SC, s.K, s.MAX_STEPS, s.TRUNC_STEPS, s.UCMD_PREV, s.DPREV,
+        s.AP_OLD, s.D_OLD, s.MIN_GAP, s.CLIPPED, cfg.scalars, cfg.n_sub, cfg.prescribed,
+        cfg.steer, cfg.ctrl, cfg.weights, cfg.obs_low, cfg.obs_high, obs, info, rew, term,
+        trunc
+    )  # fmt: skip
+    if bad >= 0:
+        r = int(rows[bad])
+        raise non_finite_error(env_id, r, len(s.K), s.K[r] * cfg.dt)
+    return obs, info, rew, term, trunc

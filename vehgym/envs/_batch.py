@@ -297,15 +297,24 @@ class BatchedVectorEnv(VectorEnv):
         )
 
     def _info_dict(self, rows_reset: np.ndarray | None = None) -> dict[str, Any]:
-        info: dict[str, Any] = {}
-        reset_keys = set(self.core.reset_info_keys)
+        values = self.core.infos()
+        keys = list(values)
+        # every mask a row of one block (one allocation per step, not one per key: Platoon-v0
+        # has ~70 keys, and per-key np.ones showed in the profile)
+        masks = np.ones((len(keys), self.num_envs), dtype=bool)
         partial = self.core.info_masks() if hasattr(self.core, "info_masks") else {}
-        for key, value in self.core.infos().items():
-            info[key] = value
-            mask = partial[key].copy() if key in partial else np.ones(self.num_envs, dtype=bool)
-            if rows_reset is not None and key not in reset_keys:
-                mask[rows_reset] = False
-            info["_" + key] = mask
+        for c, key in enumerate(keys):
+            if key in partial:
+                masks[c] = partial[key]
+        if rows_reset is not None and rows_reset.size:
+            reset_keys = set(self.core.reset_info_keys)
+            late = [c for c, key in enumerate(keys) if key not in reset_keys]
+            if late:  # entries a freshly reset sub-env does not report
+                masks[np.ix_(late, rows_reset)] = False
+        info: dict[str, Any] = {}
+        for c, key in enumerate(keys):
+            info[key] = values[key]
+            info["_" + key] = masks[c]
         return info
 
     # ------------------------------------------------------------------ gym API

@@ -232,9 +232,14 @@ class RowEnvBatch:
 
     def step_rows(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         obs, info, reward, terminated, truncated = self._kernel(actions, rows.astype(np.int64))
-        self._obs[rows] = obs
-        self._info_t[:, rows] = info.T
-        self._ended[rows] = terminated
+        if len(rows) == self.num_envs:  # every sub-env stepped (rows = 0..n-1): no fancy index
+            self._obs[...] = obs
+            self._info_t[...] = info.T
+            self._ended[...] = terminated
+        else:
+            self._obs[rows] = obs
+            self._info_t[:, rows] = info.T
+            self._ended[rows] = terminated
         return reward, terminated, truncated
 
     def observations(self) -> np.ndarray:
@@ -277,6 +282,7 @@ class BatchedVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._started = False
+        self._mask_names: dict[str, str] = {}
 
     # ------------------------------------------------------------------ helpers
     def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
@@ -310,12 +316,18 @@ class BatchedVectorEnv(VectorEnv):
             reset_keys = set(self.core.reset_info_keys)
             late = [c for c, key in enumerate(keys) if key not in reset_keys]
             if late:  # entries a freshly reset sub-env does not report
-                masks[np.ix_(late, rows_reset)] = False
+                masks[np.ix_(np.array(late), rows_reset)] = False
         info: dict[str, Any] = {}
         for c, key in enumerate(keys):
             info[key] = values[key]
-            info["_" + key] = masks[c]
+            info[self._mask_name(key)] = masks[c]
         return info
+
+    def _mask_name(self, key: str) -> str:
+        name = self._mask_names.get(key)
+        if name is None:
+            name = self._mask_names[key] = "_" + key
+        return name
 
     # ------------------------------------------------------------------ gym API
     def reset(

@@ -592,10 +592,11 @@ class PlatoonEnv(RenderMixin, gym.Env):
             self._n_steps,
         )
         self._done = False
-        obs, info = observe_rows(self._rows, _ROW0, self._step_cfg)
+        obs, cols = observe_rows(self._rows, _ROW0, self._step_cfg)
+        info = self._info(cols[0])  # before rendering: the frame shows its min_gap
         if self.render_mode == "human":
             self.render()
-        return obs[0], self._info(info[0])
+        return obs[0], info
 
     def step(self, action):
         if self.scenario is None:
@@ -607,11 +608,12 @@ class PlatoonEnv(RenderMixin, gym.Env):
             )
         check_action(ENV_ID, action, (self._n_act,))  # shape, finiteness; the kernel clips
         a = np.asarray(action, dtype=np.float64).reshape(1, self._n_act)
-        obs, info, reward, term, trunc = step_rows(self._rows, a, _ROW0, self._step_cfg, ENV_ID)
+        obs, cols, reward, term, trunc = step_rows(self._rows, a, _ROW0, self._step_cfg, ENV_ID)
+        info = self._info(cols[0])  # before rendering: the frame shows its min_gap
         self._done = bool(term[0] or trunc[0])
         if self.render_mode == "human":
             self.render()
-        return obs[0], float(reward[0]), bool(term[0]), bool(trunc[0]), self._info(info[0])
+        return obs[0], float(reward[0]), bool(term[0]), bool(trunc[0]), info
 
     # ------------------------------------------------------------------ rendering
     def _make_renderer(self):

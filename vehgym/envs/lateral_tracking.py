@@ -106,6 +106,12 @@ Controllers read ``env.unwrapped.dt`` (s), ``.v_x`` (m/s), ``.model.nominal`` (L
 ``.constraints`` (LateralConstraints), ``.delta_rate_max`` (rad/s), ``.preview(n)`` (1/m) and
 ``.state`` (the true 6-state vector, for analysis only).
 
+## Vectorized
+
+``gym.make_vec("LateralTracking-v0", num_envs=N, vectorization_mode="vector_entry_point",
+**kwargs)`` steps N sub-envs as one batch (:mod:`vehgym.envs.lateral_batch`) through the same
+compiled step kernel this env uses with one row, so both give the same numbers.
+
 ## Version history
 
 * v0: first release.

@@ -162,6 +162,12 @@ nominal_params=None, cost=None, max_substep=0.01, difficulty=1.0, render_mode=No
   that evaluate.py scores; :meth:`PlatoonEnv.set_difficulty` changes it between episodes, as
   train.py's ``curriculum`` config entry does).  Other scenarios ignore it.
 
+## Vectorized
+
+``gym.make_vec("Platoon-v0", num_envs=N, vectorization_mode="vector_entry_point",
+**kwargs)`` steps N sub-envs as one batch (:mod:`vehgym.envs.platoon_batch`) through the same
+compiled step kernel this env uses with one row, so both give the same numbers.
+
 ## Version history
 
 * v0: first release.

@@ -318,3 +318,59 @@ def test_train_py_cli_trains_on_the_native_vector_env(env_id, tmp_path):
     model, record = train.train(train.parse_args(argv), argv)
     assert (tmp_path / "a" / env_id / "ppo.zip").exists()
     assert model.num_timesteps >= 256 and model.get_env().num_envs == 4
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+@pytest.mark.parametrize("env_id", NATIVE)
+def test_native_vector_env_matches_gymnasiums_sync_vector_env(env_id, mode):
+    """Gymnasium's own SyncVectorEnv is the reference of the vector conventions (seeding s + i,
+    autoreset, info arrays with `_key` masks, final_obs / final_info): the native env must give
+    the same arrays and the same info dict, masks included, step for step."""
+    n, steps = 3, 120
+    kwargs = SHORT[env_id][0]
+    native = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
+    )
+    sync = gym.make_vec(
+        env_id,
+        num_envs=n,
+        vectorization_mode="sync",
+        vector_kwargs={"autoreset_mode": mode},
+        **kwargs,
+    )
+    assert native.metadata["autoreset_mode"] == sync.metadata["autoreset_mode"] == mode
+    assert native.single_observation_space == sync.single_observation_space
+    assert native.single_action_space == sync.single_action_space
+    assert native.observation_space == sync.observation_space
+    assert native.action_space == sync.action_space
+
+    def same_info(a, b, where):
+        assert set(a) == set(b), f"{where}: info keys differ: {set(a) ^ set(b)}"
+        for key in b:
+            if key.startswith("_") or key in ("final_obs", "final_info"):
+                continue
+            mask = b["_" + key]
+            np.testing.assert_array_equal(a["_" + key], mask, err_msg=f"{where}: _{key}")
+            np.testing.assert_allclose(
+                np.asarray(a[key], float)[mask], np.asarray(b[key], float)[mask], atol=1e-9
+            )
+
+    (o1, i1), (o2, i2) = native.reset(seed=5), sync.reset(seed=5)
+    np.testing.assert_array_equal(o1, o2)
+    same_info(i1, i2, "reset")
+    rng = np.random.default_rng(1)
+    for k in range(steps):
+        a = rng.uniform(-1.0, 1.0, (n, *native.single_action_space.shape))
+        r1, r2 = native.step(a), sync.step(a)
+        names = ("obs", "reward", "terminated", "truncated")
+        for x, y, name in zip(r1[:4], r2[:4], names, strict=True):
+            np.testing.assert_allclose(x, y, atol=1e-9, err_msg=f"step {k}: {name}")
+        same_info(r1[4], r2[4], f"step {k}")
+        if "final_obs" in r2[4]:
+            done = r2[4]["_final_obs"]
+            np.testing.assert_array_equal(r1[4]["_final_obs"], done)
+            for j in np.flatnonzero(done):
+                np.testing.assert_allclose(r1[4]["final_obs"][j], r2[4]["final_obs"][j])
+            same_info(r1[4]["final_info"], r2[4]["final_info"], f"step {k} final_info")
+    native.close()
+    sync.close()

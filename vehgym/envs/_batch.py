@@ -148,7 +148,7 @@ def check_batch_actions(env_id: str, actions: Any, n: int, shape: tuple[int, ...
 class RowTable(Protocol):
     """Per-sub-env arrays of an env's step kernel (sub-env on axis 0)."""
 
-    TRUNC_STEPS: np.ndarray  # (n,) int64: the step count at which a row truncates
+    K: np.ndarray  # (n,) int64: steps since the row's reset (the time limit reads it)
 
     def copy_row(self, i: int, other: Any, j: int = 0) -> None:
         """Copy row ``j`` of ``other`` (a table of the same kind) into row ``i``."""
@@ -160,13 +160,13 @@ class RowEnvBatch:
 
     The single env must keep its state in a one-row table ``env._rows`` (a :class:`RowTable`),
     so that ``env.reset()`` followed by ``copy_row`` starts a sub-env exactly as that single env
-    starts.  Subclasses set ``env_id`` and implement :meth:`_make_env`, :meth:`_make_rows`,
-    :meth:`_episode_steps` and :meth:`_kernel`; they may set ``terminal_info_keys`` (entries a
+    starts.  Subclasses set ``env_id`` and implement :meth:`_make_env`, :meth:`_make_rows` and
+    :meth:`_kernel`; they may set ``terminal_info_keys`` (entries a
     sub-env reports only at the step that terminates it) and override :meth:`_info_keys`.
 
-    ``max_episode_steps`` (``gym.make_vec`` passes the registered one) truncates each sub-env at
-    ``min(its scenario's steps, max_episode_steps)``, as ``gym.make``'s ``TimeLimit`` does for the
-    single env; all sub-envs get the same ``env_kwargs``.
+    ``max_episode_steps`` (``gym.make_vec`` passes the registered one) truncates each sub-env
+    after that many steps, as ``gym.make``'s ``TimeLimit`` does for the single env (also at a
+    step that terminates); all sub-envs get the same ``env_kwargs``.
     """
 
     env_id: str = ""
@@ -206,10 +206,6 @@ class RowEnvBatch:
         """The kernel's info columns, in order (default: the env module's ``INFO_KEYS``)."""
         raise NotImplementedError
 
-    def _episode_steps(self, env: Any) -> int:
-        """Steps of the episode ``env`` has just started (its own truncation step)."""
-        raise NotImplementedError
-
     def _kernel(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         """One step of ``rows`` (int64) with finite, unclipped ``actions``: (observations
         (len(rows), n_obs) float32, info columns (len(rows), n_info), rewards, terminated,
@@ -224,14 +220,16 @@ class RowEnvBatch:
             env = self._envs[i]
             obs, info = env.reset(seed=seed, options=options)
             self._rows.copy_row(i, env._rows, 0)
-            if self._time_limit is not None:
-                self._rows.TRUNC_STEPS[i] = min(self._episode_steps(env), self._time_limit)
             self._obs[i] = obs
             self._info_t[:, i] = [info.get(k, np.nan) for k in self.info_keys]
             self._ended[i] = False
 
     def step_rows(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         obs, info, reward, terminated, truncated = self._kernel(actions, rows.astype(np.int64))
+        if self._time_limit is not None:
+            # gym.make's TimeLimit: truncated once the episode has this many steps, whether or
+            # not the step also terminated (the env's own scenario-end truncation is in-kernel)
+            truncated |= self._rows.K[rows] >= self._time_limit
         if len(rows) == self.num_envs:  # every sub-env stepped (rows = 0..n-1): no fancy index
             self._obs[...] = obs
             self._info_t[...] = info.T
@@ -318,9 +316,13 @@ class BatchedVectorEnv(VectorEnv):
             if late:  # entries a freshly reset sub-env does not report
                 masks[np.ix_(np.array(late), rows_reset)] = False
         info: dict[str, Any] = {}
+        present: np.ndarray = np.any(
+            masks, axis=1
+        )  # as SyncVectorEnv: a key only if some sub-env reports it
         for c, key in enumerate(keys):
-            info[key] = values[key]
-            info[self._mask_name(key)] = masks[c]
+            if present[c]:
+                info[key] = values[key]
+                info[self._mask_name(key)] = masks[c]
         return info
 
     def _mask_name(self, key: str) -> str:

@@ -42,9 +42,6 @@ class LateralTrackingBatch(RowEnvBatch):
     def _info_keys(self, env: LateralTrackingEnv) -> tuple[str, ...]:
         return INFO_KEYS
 
-    def _episode_steps(self, env: LateralTrackingEnv) -> int:
-        return env.max_steps
-
     def _kernel(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         return step_rows(self._rows, actions, rows, self._cfg, f"{ENV_ID} (vector)")
 

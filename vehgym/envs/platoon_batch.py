@@ -55,9 +55,6 @@ class PlatoonBatch(RowEnvBatch):
     def _info_keys(self, env: PlatoonEnv) -> tuple[str, ...]:
         return env._info_keys
 
-    def _episode_steps(self, env: PlatoonEnv) -> int:
-        return env.max_steps
-
     def _kernel(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         return step_rows(self._rows, actions, rows, self._cfg, f"{ENV_ID} (vector)")
 

@@ -41,9 +41,6 @@ class TruckRolloverBatch(RowEnvBatch):
     def _info_keys(self, env: TruckRolloverEnv) -> tuple[str, ...]:
         return INFO_KEYS
 
-    def _episode_steps(self, env: TruckRolloverEnv) -> int:
-        return env.max_steps
-
     def _kernel(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         out = step_rows(self._rows, actions, rows, self._cfg, f"{ENV_ID} (vector)")
         if self._envs[0]._noisy:  # every sub-env has the same kwargs: noisy all or none

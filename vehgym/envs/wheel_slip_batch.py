@@ -46,9 +46,6 @@ class WheelSlipBatch(RowEnvBatch):
     def _info_keys(self, env: WheelSlipEnv) -> tuple[str, ...]:
         return info_keys(env.wheel_suffixes)
 
-    def _episode_steps(self, env: WheelSlipEnv) -> int:
-        return env._max_steps
-
     def _kernel(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         noise = None
         if self._noise > 0.0:  # each sub-env's accelerometer noise from its own generator

@@ -1,0 +1,81 @@
+"""Shipped agents that come from a training sweep (``train.py --backend ray --seeds ... --ship``,
+issue 14): their ``agents/<EnvId>/<algo>.json`` records the command that reproduces them, a sweep
+table over at least 5 training seeds, and held-out scores that the shipped files really earn.
+
+The held-out scores are recomputed here from the shipped ``.zip`` on the record's own held-out
+seeds (the shared rollout, not the sweep's code), so a record copied from another model, a table
+edited by hand or a model replaced without its record fails.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from vehgym.agents import AGENTS_DIR, load_agent  # noqa: E402
+from vehgym.evaluation import evaluate  # noqa: E402
+
+# (env id, algo) of every agent shipped from a seed sweep; README "Shipped agents: distribution
+# over seeds" has their tables.
+SWEPT = [("LateralTracking-v0", "ppo")]
+EVALUATE_SEEDS = set(range(1000, 1020))  # evaluate.py's reporting seeds (--seed-offset 1000)
+MIN_SEEDS = 5
+
+
+def _record(env_id: str, algo: str) -> dict:
+    path = AGENTS_DIR / env_id / f"{algo}.json"
+    assert path.exists(), f"{path} missing"
+    return json.loads(path.read_text())
+
+
+@pytest.mark.parametrize("env_id,algo", SWEPT)
+def test_sweep_record_has_the_ship_command_and_five_finished_seeds(env_id, algo):
+    rec = _record(env_id, algo)
+    cmd = rec["command"]
+    assert cmd.startswith("python train.py ") and "--ship" in cmd.split(), cmd
+    assert "--backend ray" in cmd and f"--env {env_id}" in cmd and f"--algo {algo}" in cmd
+    trials = rec["sweep"]["trials"]
+    seeds = [t["seed"] for t in trials]
+    assert len(set(seeds)) >= MIN_SEEDS and sorted(seeds) == sorted(rec["seeds"])
+    assert all(t["stage"] == "final" and t["error"] is None for t in trials), trials
+    heldout = rec["sweep"]["heldout"]["seeds"]
+    assert len(heldout) >= 20 and not set(heldout) & EVALUATE_SEEDS
+    # the winner: lowest held-out failure rate, then highest held-out mean return
+    best = min(trials, key=lambda t: (t["heldout_failure_rate"], -t["heldout_return_mean"]))
+    assert rec["sweep"]["winner"] == best["trial_id"] and rec["seed"] == best["seed"]
+    for k in ("heldout_return_mean", "heldout_return_worst", "heldout_failure_rate"):
+        assert rec["heldout_eval"][k] == best[k]
+    # the summary is the median / worst over the seeds of the per-seed numbers
+    summary = rec["sweep"]["summary"]
+    means = [t["heldout_return_mean"] for t in trials]
+    assert summary["median"]["heldout_return_mean"] == pytest.approx(statistics.median(means))
+    assert summary["worst"]["heldout_return_worst"] == min(
+        t["heldout_return_worst"] for t in trials
+    )
+    assert summary["worst"]["heldout_failure_rate"] == max(
+        t["heldout_failure_rate"] for t in trials
+    )
+
+
+@pytest.mark.parametrize("env_id,algo", SWEPT)
+def test_shipped_model_earns_its_recorded_heldout_scores(env_id, algo):
+    rec = _record(env_id, algo)
+    policy = load_agent(AGENTS_DIR / env_id / f"{algo}.zip")
+    eps = evaluate(
+        env_id,
+        {"shipped": policy},
+        seeds=rec["sweep"]["heldout"]["seeds"],
+        scenario=rec["sweep"]["heldout"]["scenario"],
+    )
+    returns = np.array([e.metrics["return"] for e in eps])
+    fails = [e.seed for e in eps if e.metrics["failure"] > 0]
+    got = rec["heldout_eval"]
+    assert np.mean(returns) == pytest.approx(got["heldout_return_mean"], rel=1e-9)
+    assert np.min(returns) == pytest.approx(got["heldout_return_worst"], rel=1e-9)
+    assert fails == got["heldout_failed_seeds"]
+    assert len(fails) / len(eps) == got["heldout_failure_rate"]

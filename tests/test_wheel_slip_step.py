@@ -55,7 +55,7 @@ def _run_and_check(env, rng: np.random.Generator, n_steps: int) -> dict:
     lo, hi = env.observation_space.low, env.observation_space.high
     clipped_total = 0
     lock_time = 0.0
-    seen = {"terminated": False, "clipped": 0, "half_split": False}
+    seen = {"terminated": False, "half_split": False}
     for _ in range(n_steps):
         x_old = env.state
         k_old = env._k
@@ -116,7 +116,6 @@ def _run_and_check(env, rng: np.random.Generator, n_steps: int) -> dict:
         for key, value in expected.items():
             assert info[key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
         assert term == (x[0] < env.u_stop)
-        seen["clipped"] += n_cl
         if term:
             # stopping point interpolated linearly to the instant u = u_stop within the period
             frac = (x_old[0] - env.u_stop) / (x_old[0] - x[0])
@@ -128,6 +127,7 @@ def _run_and_check(env, rng: np.random.Generator, n_steps: int) -> dict:
             break
         assert "stopping_distance" not in info
         assert not trunc
+    seen["clipped"] = clipped_total
     return seen
 
 

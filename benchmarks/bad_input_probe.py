@@ -115,7 +115,7 @@ def cases() -> list[Case]:
     for env_id, numbers in envs.items():
         for name, (lo, hi, lo_open, hi_open, integer) in numbers.items():
             for v in _bad_types(integer):
-                if v is None and name in ("v0", "target_slip", "max_substep"):
+                if v is None and name in ("v0", "target_slip", "max_substep", "n_substeps"):
                     continue  # None is the documented "no override" / "the integrator's default"
                 add(
                     Case(
@@ -223,6 +223,7 @@ def cases() -> list[Case]:
         ({"model": "bus"}, "bus"),
         ({"actuator": "hydraulic"}, "hydraulic"),
         ({"actuator": 3}, "actuator"),
+        ({"integrator": "euler"}, "integrator"),
     ):
         add(
             Case(
@@ -411,22 +412,22 @@ def _param_cases() -> list[Case]:
         ),
         Case(
             "integrator settings that cannot be integrated",
-            "WheelSlip-v0 n_substeps=1",
-            _make("WheelSlip-v0", n_substeps=1),
+            "WheelSlip-v0 integrator='rk4' n_substeps=1",
+            _make("WheelSlip-v0", integrator="rk4", n_substeps=1),
             ValueError,
             "n_substeps >=",
         ),
         Case(
             "integrator settings that cannot be integrated",
-            "WheelSlip-v0 params={'I_w': 0.3}",
-            _make("WheelSlip-v0", params={"I_w": 0.3}),
+            "WheelSlip-v0 integrator='rk4' params={'I_w': 0.3}",
+            _make("WheelSlip-v0", integrator="rk4", params={"I_w": 0.3}),
             ValueError,
             "n_substeps >=",
         ),
         Case(
             "integrator settings that cannot be integrated",
-            "WheelSlip-v0 half-car n_substeps=5",
-            _make("WheelSlip-v0", model="half-car", n_substeps=5),
+            "WheelSlip-v0 integrator='rk4' half-car n_substeps=5",
+            _make("WheelSlip-v0", integrator="rk4", model="half-car", n_substeps=5),
             ValueError,
             "n_substeps >=",
         ),

@@ -22,7 +22,7 @@ import bad_input_probe  # noqa: E402
 CASES = bad_input_probe.cases()
 # The controller and CLI classes need every controller built and the CLIs' imports (tens of
 # seconds); tests/test_controller_misuse.py and tests/test_cli_errors.py cover them in CI, and
-# `python benchmarks/bad_input_probe.py` runs all 575 cases.
+# `python benchmarks/bad_input_probe.py` runs all 630 cases.
 ELSEWHERE = {
     "controller fed a bad observation",
     "controller misuse",
@@ -189,9 +189,11 @@ def test_item9_the_rk4_bound_is_the_slip_pole():
     expected = (c1 * c2 - c3) * 186.75 * 9.81 * (1 / 186.75 + 0.25**2 / 2.1)
     assert pole == pytest.approx(expected, rel=1e-3)
     need = math.ceil(0.01 * pole / 2.5)
-    gym.make("WheelSlip-v0", n_substeps=need)
+    gym.make("WheelSlip-v0", integrator="rk4", n_substeps=need)
     with pytest.raises(ValueError, match=f"n_substeps >= {need}"):
-        gym.make("WheelSlip-v0", n_substeps=need - 1)
+        gym.make("WheelSlip-v0", integrator="rk4", n_substeps=need - 1)
+    # the exponential integrator (the default) has no such bound: its slip poles are exact
+    gym.make("WheelSlip-v0", n_substeps=1)
 
 
 # ------------------------------------------------------------------ item 13: one action shape

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from functools import partial
 
 import numpy as np
 import pytest
@@ -134,15 +135,30 @@ def test_equilibria_dynamics_in_simulation():
 # ------------------------------------------------------------------------------------------------
 
 
-def _radau_rollout(deriv, x0, cmds, wheels, torques, torque_max, ideal, rtol=1e-9, atol=1e-10):
+def _radau_rollout(
+    deriv,
+    x0,
+    cmds,
+    wheels,
+    torques,
+    torque_max,
+    ideal,
+    rtol=1e-9,
+    atol=1e-10,
+    per_period=False,
+    stop=None,
+):
     """Hybrid Radau reference: wheel lock/unlock handled as events, restart every period.
 
-    ``deriv(y, c, locked)`` is the model's reference RHS with forced wheel modes.
+    ``deriv(y, c, locked)`` is the model's reference RHS with forced wheel modes (with
+    ``per_period``: ``deriv(y, c, locked, k=k)`` in period k, e.g. the road under the wheels);
+    ``stop``: end after the first period whose final speed is below it (m/s).
     """
     y = np.array(x0, dtype=float)
     locked = [False] * len(wheels)
     traj = [y.copy()]
     for k, c in enumerate(cmds):
+        dk = partial(deriv, k=k) if per_period else deriv
         t, t_end = k * DT, (k + 1) * DT
         if ideal:
             y[list(torques)] = np.clip(c, 0.0, torque_max)
@@ -150,17 +166,17 @@ def _radau_rollout(deriv, x0, cmds, wheels, torques, torque_max, ideal, rtol=1e-
             # re-evaluate the modes where the torque jumped (ideal actuator, period start)
             free = np.zeros(len(wheels), dtype=bool)
             for j, wj in enumerate(wheels):
-                if locked[j] and (y[wj] > 0.0 or deriv(y, c, free)[wj] > 0.0):
+                if locked[j] and (y[wj] > 0.0 or dk(y, c, free)[wj] > 0.0):
                     locked[j] = False
             lk = np.array(locked)
 
-            def make_event(j, lk=lk, c=c):
+            def make_event(j, lk=lk, c=c, dk=dk):
                 if locked[j]:
 
                     def ev(tt, yy, j=j, lk=lk, c=c):
                         free = lk.copy()
                         free[j] = False
-                        return deriv(yy, c, free)[wheels[j]]  # net torque - brake torque
+                        return dk(yy, c, free)[wheels[j]]  # net torque - brake torque
 
                     ev.direction = 1
                 else:
@@ -174,7 +190,7 @@ def _radau_rollout(deriv, x0, cmds, wheels, torques, torque_max, ideal, rtol=1e-
 
             events = [make_event(j) for j in range(len(wheels))]
             sol = solve_ivp(
-                lambda tt, yy, c=c, lk=lk: deriv(yy, c, lk),
+                lambda tt, yy, c=c, lk=lk, dk=dk: dk(yy, c, lk),
                 (t, t_end),
                 y,
                 method="Radau",
@@ -191,6 +207,8 @@ def _radau_rollout(deriv, x0, cmds, wheels, torques, torque_max, ideal, rtol=1e-
                         if locked[j]:
                             y[wheels[j]] = 0.0
         traj.append(y.copy())
+        if stop is not None and y[0] < stop:
+            break
     return np.array(traj)
 
 
@@ -244,6 +262,12 @@ def test_quarter_car_kernel_matches_radau(case):
     assert err <= 1e-5  # measured: <= 4e-6 (RK4, 0.5 ms)
     if not params.actuator.is_ideal:
         np.testing.assert_allclose(tr[keep][:, 2], ref[keep][:, 2], rtol=1e-6, atol=1e-6)
+    # the env's default integrator (exponential, 5 ms base sub-step) against the same reference
+    te = ws.rollout_quarter_car(x0, cmds, DT, 2, params, mu, integrator="etdrk4")
+    err = _rel_err(te[keep], ref[keep], cols=(0, 1, 3))
+    assert err <= 1e-3
+    assert err <= 3e-4  # measured: 1.1e-6 smooth, 4.4e-6 / 8.0e-5 bang-bang lagged / ideal
+    np.testing.assert_array_equal(te[:, 2], tr[:, 2])  # the same closed-form actuator
 
 
 def test_half_car_kernel_matches_radau():
@@ -271,6 +295,8 @@ def test_half_car_kernel_matches_radau():
     keep = ref[:, 0] > params.u_guard
     assert keep.sum() > 150
     assert _rel_err(tr[keep], ref[keep], cols=(0, 1, 2, 5)) <= 1e-3
+    te = ws.rollout_half_car(x0, cmds, DT, 2, params, mu, integrator="etdrk4")
+    assert _rel_err(te[keep], ref[keep], cols=(0, 1, 2, 5)) <= 1e-4  # measured 8.4e-6
 
 
 def test_kernel_rhs_equals_numpy_reference():

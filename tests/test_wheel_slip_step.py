@@ -203,11 +203,17 @@ def test_ideal_and_locked_distance_closed_form_on_one_surface():
     assert info["locked_distance"] == pytest.approx((v0**2 - 4.0) / (2 * mu_locked * g), rel=1e-9)
 
 
-def test_half_car_wheels_meet_a_new_surface_at_their_own_positions():
+@pytest.mark.parametrize(
+    "integrator, rtol, atol",
+    # RK4 at 0.5 ms: 1e-7; the exponential integrator (5 ms base sub-step): measured 6e-7
+    # relative, 5e-5 rad/s; a wheel on the wrong surface is off by ~1e-2 relative
+    [("rk4", 1e-7, 1e-6), ("etdrk4", 3e-6, 2e-4)],
+)
+def test_half_car_wheels_meet_a_new_surface_at_their_own_positions(integrator, rtol, atol):
     """The front wheel rolls onto a new surface a = 0.81 m before the CG does, the rear b = 1.34 m
     after (module docstring): each step of the kernel equals a tight Radau solve of the reference
     right-hand side (``half_car_deriv``) with each wheel on the surface under it at the step's
-    start, across both crossings."""
+    start, across both crossings, with either integrator."""
     from scipy.integrate import solve_ivp
 
     from vehgym.models.wheel_slip import half_car_deriv
@@ -223,7 +229,7 @@ def test_half_car_wheels_meet_a_new_surface_at_their_own_positions():
         driver_onset=0.0,
         duration=2.0,
     )
-    env = gym.make("WheelSlip-v0", model="half-car", scenario=sc).unwrapped
+    env = gym.make("WheelSlip-v0", model="half-car", scenario=sc, integrator=integrator).unwrapped
     env.reset(seed=0)
     p = env.model.true
     torque = np.array([600.0, 300.0])
@@ -244,7 +250,7 @@ def test_half_car_wheels_meet_a_new_surface_at_their_own_positions():
         env.step(action)
         x = env.state
         assert np.all((x[0] - p.R_e * x[1:3]) / x[0] < 0.5)  # no wheel near locking
-        np.testing.assert_allclose(x, ref, rtol=1e-7, atol=1e-6)
+        np.testing.assert_allclose(x, ref, rtol=rtol, atol=atol)
         crossed["front"] |= s + p.a >= 5.0
         crossed["rear"] |= s - p.b >= 5.0
     assert crossed["front"] and crossed["rear"]

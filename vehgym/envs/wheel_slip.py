@@ -106,8 +106,15 @@ values are in ``wheel_speed_front``, ``slip_rear``, ``brake_torque_cmd_front``, 
 
 ``gym.make("WheelSlip-v0", scenario="emergency", surface=None, v0=None, target_slip=None,
 model="quarter-car", actuator="lagged", params=None, nominal_params=None,
-nominal_surface="dry-asphalt", dt=0.01, n_substeps=20, u_stop=2.0, slip_weight=0.01,
-slip_scale=0.1, distance_weight=0.1, accel_noise=0.0, render_mode=None)``
+nominal_surface="dry-asphalt", dt=0.01, n_substeps=None, u_stop=2.0, slip_weight=0.01,
+slip_scale=0.1, distance_weight=0.1, accel_noise=0.0, integrator="etdrk4", render_mode=None)``
+
+* ``integrator``: the plant's integrator, ``"etdrk4"`` (default: the exponential integrator of
+  :mod:`vehgym.models.wheel_slip_etd`, base sub-step ``dt / n_substeps``, 5 ms by default,
+  shortened where a slip pole moves or a wheel locks) or ``"rk4"`` (``n_substeps`` classical
+  RK4 steps per control period, 20 by default; the plant before the default changed, bit for
+  bit).  Both stay within 1e-3 of a Radau reference (tests/test_wheel_slip_etd.py); the
+  exponential one costs 4-7x less CPU per step.  ``n_substeps=None``: the integrator's default.
 
 * ``scenario``: ``"emergency"``, ``"paper"``, ``"mu-jump"``, ``"random"`` (redrawn at every reset
   from ``np_random``) or a :class:`~vehgym.envs.wheel_slip_scenarios.WheelSlipScenario`.
@@ -156,6 +163,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..models import wheel_slip as wsm
+from ..models import wheel_slip_etd as wse
 from ..models.burckhardt import BurckhardtParams
 from ..models.jacobian import central_jacobians
 from ..models.wheel_slip import BrakeActuatorParams, HalfCarParams, QuarterCarParams
@@ -165,6 +173,7 @@ from ._validation import (
     bounds_table,
     check_action,
     check_bounds,
+    check_choice,
     check_int,
     check_number,
     coerce_dataclass,
@@ -247,8 +256,10 @@ class WheelSlipModel:
         dt: float,
         n_substeps: int,
         kind: str = "quarter-car",
+        integrator: str = "rk4",
     ) -> None:
         self.kind = kind
+        self.integrator = integrator
         self.nominal = nominal
         self.true = nominal if true is None else true
         self.nominal_surface = nominal_surface
@@ -296,13 +307,14 @@ class WheelSlipModel:
         return wsm.quarter_car_deriv(x, u, p, sf)
 
     def step(self, x, u, d=None, dt: float | None = None, p=None) -> np.ndarray:
-        """One zero-order-hold period (compiled RK4), default true parameters, nominal road."""
+        """One zero-order-hold period (the env's compiled integrator), default true parameters,
+        nominal road."""
         sf, sr = self._surfaces(d)
         p = self.true if p is None else p
         dt = self.dt if dt is None else dt
         if self.kind == "half-car":
-            return wsm.step_half_car(x, u, dt, self.n_substeps, p, sf, sr)
-        return wsm.step_quarter_car(x, u, dt, self.n_substeps, p, sf)
+            return wsm.step_half_car(x, u, dt, self.n_substeps, p, sf, sr, self.integrator)
+        return wsm.step_quarter_car(x, u, dt, self.n_substeps, p, sf, self.integrator)
 
     def linearize(self, x, u, d=None, p=None, eps: float = 1e-6):
         """Central-difference Jacobians (A, B, B_d) of ``f`` (default: nominal parameters)."""
@@ -404,12 +416,13 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         nominal_params: QuarterCarParams | HalfCarParams | dict | None = None,
         nominal_surface: str = "dry-asphalt",
         dt: float = wsm.DEFAULT_DT_CONTROL,
-        n_substeps: int = wsm.DEFAULT_N_SUBSTEPS,
+        n_substeps: int | None = None,
         u_stop: float = 2.0,
         slip_weight: float = 0.01,
         slip_scale: float = 0.1,
         distance_weight: float = 0.1,
         accel_noise: float = 0.0,
+        integrator: str = "etdrk4",
         **unknown: Any,
     ) -> None:
         reject_unknown_kwargs(ENV_ID, unknown, _VALID_KWARGS)
@@ -423,6 +436,9 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         require(ENV_ID, model in _MODELS, f"unknown model {model!r}; valid: {list(_MODELS)}")
         # Numbers: type, then finiteness, then range, each named (docs/bad-input.md).
         dt = check_number(ENV_ID, "dt", dt, 1e-3, 0.1, unit="s")
+        integrator = check_choice(ENV_ID, "integrator", integrator, sorted(wse.INTEGRATORS))
+        if n_substeps is None:
+            n_substeps = wse.default_substeps(integrator, dt)
         n_substeps = check_int(ENV_ID, "n_substeps", n_substeps, 1, 1000)
         u_stop = check_number(ENV_ID, "u_stop", u_stop, 0.5, 10.0, unit="m/s")
         slip_weight = check_number(ENV_ID, "slip_weight", slip_weight, 0.0, 1e6)
@@ -477,7 +493,8 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         nominal_p = coerce_dataclass(ENV_ID, nominal_params, pcls, true_p, "nominal_params", bounds)
         for pp, what in ((true_p, "params"), (nominal_p, "nominal_params")):
             check_bounds(f"{ENV_ID} {what}.actuator", pp.actuator, ACTUATOR_BOUNDS)
-        _check_substep(true_p, half, dt / n_substeps, dt, n_substeps)
+        if integrator == "rk4":  # the exponential integrator has no stability bound
+            _check_substep(true_p, half, dt / n_substeps, dt, n_substeps)
         if (
             half
         ):  # load transfer must keep both wheels on the ground on every surface (fail at make)
@@ -498,13 +515,14 @@ class WheelSlipEnv(RenderMixin, gym.Env):
         self.wheel_suffixes = WHEEL_SUFFIXES[model]
         self.dt = float(dt)
         self.n_substeps = int(n_substeps)
+        self.integrator = integrator
         self.u_stop = float(u_stop)
         self.slip_weight = float(slip_weight)
         self.slip_scale = float(slip_scale)
         self.distance_weight = float(distance_weight)
         self.accel_noise = float(accel_noise)
         self.model = WheelSlipModel(
-            nominal_p, true_p, nominal_surface_p, self.dt, self.n_substeps, model
+            nominal_p, true_p, nominal_surface_p, self.dt, self.n_substeps, model, integrator
         )
         self.torque_max = float(true_p.actuator.torque_max)
         names, low, high = obs_layout(model)
@@ -532,6 +550,7 @@ class WheelSlipEnv(RenderMixin, gym.Env):
             n_wheels=self.n_wheels,
             dt=self.dt,
             n_sub=self.n_substeps,
+            method=wse.integrator_code(integrator),
             u_stop=self.u_stop,
             slip_weight=self.slip_weight,
             slip_scale=self.slip_scale,
@@ -797,6 +816,7 @@ _VALID_KWARGS = (
     "slip_scale",
     "distance_weight",
     "accel_noise",
+    "integrator",
 )
 
 
@@ -855,6 +875,8 @@ def fuzz_kwargs(rng: np.random.Generator) -> dict[str, Any]:
     if rng.uniform() < 0.3:
         kw["target_slip"] = float(rng.uniform(0.01, 0.99))
     if rng.uniform() < 0.5:
+        kw["integrator"] = "rk4"
+    if rng.uniform() < 0.5:
         bounds = HALF_CAR_PARAM_BOUNDS if half else QUARTER_CAR_PARAM_BOUNDS
         names = list(bounds)
         picks = rng.choice(len(names), size=int(rng.integers(1, 3)), replace=False)
@@ -870,8 +892,8 @@ def fuzz_kwargs(rng: np.random.Generator) -> dict[str, Any]:
 __doc__ = (
     (__doc__ or "")
     + "\n## Parameter ranges\n\nOverrides in ``params`` / ``nominal_params`` must lie in "
-    + "these ranges, and the sub-step ``dt / n_substeps`` must resolve the fastest slip pole "
-    + "(RK4: h |pole| <= 2.5; checked at construction).\n\nQuarter car:\n\n"
+    + 'these ranges, and with ``integrator="rk4"`` the sub-step ``dt / n_substeps`` must resolve '
+    + "the fastest slip pole (h |pole| <= 2.5; checked at construction).\n\nQuarter car:\n\n"
     + bounds_table(QUARTER_CAR_PARAM_BOUNDS)
     + "\n\nHalf car:\n\n"
     + bounds_table(HALF_CAR_PARAM_BOUNDS)

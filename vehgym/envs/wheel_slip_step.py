@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from ..models import wheel_slip as wsm
+from ..models import wheel_slip_etd as wse
 from ._batch import non_finite_error, step_buffers
 
 __all__ = [
@@ -89,6 +89,7 @@ class WheelSlipStepConfig:
     n_wheels: int
     dt: float
     n_sub: int
+    method: int  # plant integrator, vehgym.models.wheel_slip_etd.INTEGRATORS code (0: RK4)
     u_stop: float  # m/s: below it the vehicle has stopped (terminated)
     slip_weight: float
     slip_scale: float
@@ -439,6 +440,7 @@ def _step_row(
     SEG,
     nw,
     n_sub,
+    method,
     offsets,
     c,
     low,
@@ -471,9 +473,9 @@ def _step_row(
         CMD[r, q] = min((a + 1.0) * half, demand)
     CLIPPED[r] += n_clipped
     if nw == 1:
-        wsm._qc_step_into(x_old, CMD[r, 0], dt, n_sub, p, x_new)
+        wse.qc_advance(x_old, CMD[r, 0], dt, n_sub, p, x_new, method)
     else:
-        wsm._hc_step_into(x_old, CMD[r, 0], CMD[r, 1], dt, n_sub, p, x_new)
+        wse.hc_advance(x_old, CMD[r, 0], CMD[r, 1], dt, n_sub, p, x_new, method)
     for q in range(nx):
         if not np.isfinite(x_new[q]):
             return True  # the caller raises, naming the sub-env
@@ -569,6 +571,7 @@ def _step_rows(
     SEG,
     nw,
     n_sub,
+    method,
     offsets,
     c,
     low,
@@ -606,6 +609,7 @@ def _step_rows(
             SEG,
             nw,
             n_sub,
+            method,
             offsets,
             c,
             low,
@@ -646,6 +650,7 @@ def _step_rows_parallel(
     SEG,
     nw,
     n_sub,
+    method,
     offsets,
     c,
     low,
@@ -686,6 +691,7 @@ def _step_rows_parallel(
             SEG,
             nw,
             n_sub,
+            method,
             offsets,
             c,
             low,
@@ -773,6 +779,7 @@ def step_rows(
         s.SEG,
         cfg.n_wheels,
         cfg.n_sub,
+        cfg.method,
         cfg.wheel_offsets,
         cfg.scalars,
         cfg.obs_low,

@@ -70,6 +70,11 @@ relative to each signal's maximum, was 2e-10 with a smooth torque command and 3e
 actuator) / 4e-6 (ideal actuator) with a bang-bang command that locks and releases the wheel
 repeatedly; 10 substeps (1 ms) gave 5e-9 / 2e-6 / 5e-5.
 
+``integrator="etdrk4"`` (the WheelSlip-v0 env's default; the functions here default to
+``"rk4"``) is the exponential integrator of :mod:`vehgym.models.wheel_slip_etd`: the slip pole
+of each wheel integrated exactly in its linear part, 5 ms base sub-steps shortened where a pole
+moves or a wheel locks; 5-7x less CPU per control period at the same 1e-3 bound.
+
 The plain numpy functions :func:`quarter_car_deriv` / :func:`half_car_deriv` are the reference
 right-hand sides (batched on axis 0, state on the last axis) for ``scipy.integrate.solve_ivp``.
 
@@ -883,6 +888,18 @@ def half_car_rollout_kernel(x0, cmds, dt, n_sub, p):
 # ------------------------------------------------------------------------------------------------
 
 
+def _etd() -> Any:
+    """The exponential integrator's module (it imports this one's kernels, so it is loaded on
+    first use)."""
+    from . import wheel_slip_etd
+
+    return wheel_slip_etd
+
+
+def _integrator_code(integrator: str) -> int:
+    return _etd().integrator_code(integrator)
+
+
 def _check_step_args(dt_control, n_substeps):
     if not (
         isinstance(dt_control, (int, float, np.floating))
@@ -905,14 +922,18 @@ def step_quarter_car(
     n_substeps: int = DEFAULT_N_SUBSTEPS,
     params: QuarterCarParams = QuarterCarParams(),
     mu_params: BurckhardtParams = DRY_ASPHALT,
+    integrator: str = "rk4",
 ) -> np.ndarray:
-    """Advance the quarter car by one control period (compiled RK4 with closed-form actuator).
+    """Advance the quarter car by one control period (compiled, closed-form actuator).
 
     ``state``: (4,) or (N, 4) [u (m/s), omega (rad/s), T_b (N m), s (m)]; ``torque_cmd``: brake
-    torque command, N m, scalar or (N,), held over ``dt_control`` seconds.  Returns the new
-    state with the shape of ``state``.
+    torque command, N m, scalar or (N,), held over ``dt_control`` seconds.  ``integrator``:
+    ``"rk4"`` (``n_substeps`` RK4 steps) or ``"etdrk4"`` (base sub-step ``dt_control /
+    n_substeps``, :mod:`vehgym.models.wheel_slip_etd`).  Returns the new state with the shape
+    of ``state``.
     """
     _check_step_args(dt_control, n_substeps)
+    method = _integrator_code(integrator)
     p = pack_quarter_car(params, mu_params)
     x = np.ascontiguousarray(state, dtype=np.float64)
     if x.ndim == 1:
@@ -920,12 +941,25 @@ def step_quarter_car(
             raise ValueError(
                 f"quarter-car state must have 4 entries {QC_STATE_NAMES}, got {x.shape}"
             )
+        if method != 0:
+            return _etd().qc_rollout(
+                x, np.array([float(torque_cmd)]), float(dt_control), int(n_substeps), p, method
+            )[1]
         return quarter_car_step_kernel(x, float(torque_cmd), float(dt_control), int(n_substeps), p)
     if x.ndim != 2 or x.shape[1] != 4:
         raise ValueError(f"quarter-car states must have shape (N, 4), got {x.shape}")
     cmds = np.ascontiguousarray(
         np.broadcast_to(np.asarray(torque_cmd, dtype=np.float64), (x.shape[0],))
     )
+    if method != 0:
+        return np.stack(
+            [
+                _etd().qc_rollout(
+                    x[i], cmds[i : i + 1], float(dt_control), int(n_substeps), p, method
+                )[1]
+                for i in range(x.shape[0])
+            ]
+        )
     P = np.broadcast_to(p, (x.shape[0], QC_N_PARAMS))
     return quarter_car_step_batch_kernel(x, cmds, float(dt_control), int(n_substeps), P)
 
@@ -938,13 +972,15 @@ def step_half_car(
     params: HalfCarParams = HalfCarParams(),
     mu_front: BurckhardtParams = DRY_ASPHALT,
     mu_rear: BurckhardtParams | None = None,
+    integrator: str = "rk4",
 ) -> np.ndarray:
-    """Advance the half car by one control period.
+    """Advance the half car by one control period (``integrator`` as :func:`step_quarter_car`).
 
     ``state``: (6,) or (N, 6) [u, omega_f, omega_r, T_bf, T_br, s]; ``torque_cmd``: (2,) or
     (N, 2) commanded [T_bf, T_br], N m.  Returns the new state, same shape as ``state``.
     """
     _check_step_args(dt_control, n_substeps)
+    method = _integrator_code(integrator)
     p = pack_half_car(params, mu_front, mu_rear)
     x = np.ascontiguousarray(state, dtype=np.float64)
     cmd = np.asarray(torque_cmd, dtype=np.float64)
@@ -954,12 +990,25 @@ def step_half_car(
                 f"half-car state must have 6 entries {HC_STATE_NAMES} and the command 2 "
                 f"(T_bf, T_br); got {x.shape}, {cmd.shape}"
             )
+        if method != 0:
+            return _etd().hc_rollout(
+                x, cmd.reshape(1, 2), float(dt_control), int(n_substeps), p, method
+            )[1]
         return half_car_step_kernel(
             x, np.ascontiguousarray(cmd), float(dt_control), int(n_substeps), p
         )
     if x.ndim != 2 or x.shape[1] != 6:
         raise ValueError(f"half-car states must have shape (N, 6), got {x.shape}")
     cmds = np.ascontiguousarray(np.broadcast_to(cmd, (x.shape[0], 2)))
+    if method != 0:
+        return np.stack(
+            [
+                _etd().hc_rollout(
+                    x[i], cmds[i : i + 1], float(dt_control), int(n_substeps), p, method
+                )[1]
+                for i in range(x.shape[0])
+            ]
+        )
     P = np.broadcast_to(p, (x.shape[0], HC_N_PARAMS))
     return half_car_step_batch_kernel(x, cmds, float(dt_control), int(n_substeps), P)
 
@@ -971,9 +1020,21 @@ def rollout_quarter_car(
     n_substeps: int = DEFAULT_N_SUBSTEPS,
     params: QuarterCarParams = QuarterCarParams(),
     mu_params: BurckhardtParams = DRY_ASPHALT,
+    integrator: str = "rk4",
 ) -> np.ndarray:
-    """Open-loop rollout of a command sequence (K,), N m; returns states (K+1, 4)."""
+    """Open-loop rollout of a command sequence (K,), N m; returns states (K+1, 4)
+    (``integrator`` as :func:`step_quarter_car`)."""
     _check_step_args(dt_control, n_substeps)
+    method = _integrator_code(integrator)
+    if method != 0:
+        return _etd().qc_rollout(
+            np.ascontiguousarray(x0, dtype=np.float64),
+            np.ascontiguousarray(torque_cmds, dtype=np.float64).reshape(-1),
+            float(dt_control),
+            int(n_substeps),
+            pack_quarter_car(params, mu_params),
+            method,
+        )
     return quarter_car_rollout_kernel(
         np.ascontiguousarray(x0, dtype=np.float64),
         np.ascontiguousarray(torque_cmds, dtype=np.float64).reshape(-1),
@@ -991,9 +1052,21 @@ def rollout_half_car(
     params: HalfCarParams = HalfCarParams(),
     mu_front: BurckhardtParams = DRY_ASPHALT,
     mu_rear: BurckhardtParams | None = None,
+    integrator: str = "rk4",
 ) -> np.ndarray:
-    """Open-loop half-car rollout of commands (K, 2), N m; returns states (K+1, 6)."""
+    """Open-loop half-car rollout of commands (K, 2), N m; returns states (K+1, 6)
+    (``integrator`` as :func:`step_quarter_car`)."""
     _check_step_args(dt_control, n_substeps)
+    method = _integrator_code(integrator)
+    if method != 0:
+        return _etd().hc_rollout(
+            np.ascontiguousarray(x0, dtype=np.float64),
+            np.ascontiguousarray(torque_cmds, dtype=np.float64).reshape(-1, 2),
+            float(dt_control),
+            int(n_substeps),
+            pack_half_car(params, mu_front, mu_rear),
+            method,
+        )
     return half_car_rollout_kernel(
         np.ascontiguousarray(x0, dtype=np.float64),
         np.ascontiguousarray(torque_cmds, dtype=np.float64).reshape(-1, 2),

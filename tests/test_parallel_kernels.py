@@ -7,9 +7,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from vehgym.envs import truck_step, wheel_slip_step
+from vehgym.envs import lateral_step, platoon_step, truck_step, wheel_slip_step
 
-KERNELS = {"TruckRollover-v0": truck_step, "WheelSlip-v0": wheel_slip_step}
+KERNELS = {
+    "TruckRollover-v0": truck_step,
+    "WheelSlip-v0": wheel_slip_step,
+    "LateralTracking-v0": lateral_step,
+    "Platoon-v0": platoon_step,
+}
 
 
 def _rollout(env_id, n, steps, parallel_from):
@@ -34,7 +39,15 @@ def _rollout(env_id, n, steps, parallel_from):
         mod.PARALLEL_MIN_ROWS = saved
 
 
-@pytest.mark.parametrize("env_id,steps", [("TruckRollover-v0", 150), ("WheelSlip-v0", 250)])
+@pytest.mark.parametrize(
+    "env_id,steps",
+    [
+        ("TruckRollover-v0", 150),
+        ("WheelSlip-v0", 250),
+        ("LateralTracking-v0", 150),
+        ("Platoon-v0", 150),
+    ],
+)
 def test_parallel_kernel_is_bit_identical_to_serial(env_id, steps):
     serial, ended = _rollout(env_id, 24, steps, parallel_from=10**9)
     parallel, ended_p = _rollout(env_id, 24, steps, parallel_from=1)

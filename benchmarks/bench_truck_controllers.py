@@ -20,7 +20,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import importlib.util
+import inspect
 import json
 import os
 import subprocess
@@ -34,25 +36,33 @@ import numpy as np
 
 import vehgym  # noqa: F401
 from vehgym.baselines import available, make
+from vehgym.baselines.explicit_mpc import ExplicitLaw, active_set_of, solve_exact
 from vehgym.baselines.truck_empc import TruckEMPC
 from vehgym.baselines.truck_mpc import TruckMPC, TruckMPCDesign
 from vehgym.evaluation import rollout
 
+_GC = [0]  # garbage collections started so far (gc.callbacks)
+gc.callbacks.append(lambda phase, info: _GC.__setitem__(0, _GC[0] + (phase == "start")))
 
-def _timed(ctrl):
+
+def _timed(ctrl, gc_hits: list[int] | None = None):
     """Wrap ``solve_qp``: wall time and this thread's CPU time per solve (s).  The CPU time
     (``time.thread_time``) leaves out the time the OS ran other processes, so on a loaded
-    machine it is the better measure of the work a solve costs."""
+    machine it is the better measure of the work a solve costs.  ``gc_hits`` collects the
+    indices of solves during which the garbage collector ran."""
     times: list[float] = []
     cpu: list[float] = []
     inner = ctrl.solve_qp
 
     def solve_qp(args):
+        g0 = _GC[0]
         c0 = time.thread_time()
         t0 = time.perf_counter()
         u = inner(args)
         times.append(time.perf_counter() - t0)
         cpu.append(time.thread_time() - c0)
+        if gc_hits is not None and _GC[0] != g0:
+            gc_hits.append(len(times) - 1)
         return u
 
     ctrl.solve_qp = solve_qp
@@ -62,7 +72,7 @@ def _timed(ctrl):
 def _row(name, t_ms, extra=""):
     t = np.asarray(t_ms)
     print(
-        f"{name:28s} {np.percentile(t, 50):9.4f} {np.percentile(t, 99):9.4f} {t.max():9.4f}  {extra}"
+        f"{name:36s} {np.percentile(t, 50):9.4f} {np.percentile(t, 99):9.4f} {t.max():9.4f}  {extra}"
     )
 
 
@@ -70,9 +80,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--held-out", type=int, default=20)
-    ap.add_argument("--only", default="", help="run only the per-solve variants containing this")
+    ap.add_argument(
+        "--only", default="", help="run only the per-solve variants containing one of these (a,b)"
+    )
     ap.add_argument("--before", default="", help="git revision to compare the point location to")
     ap.add_argument("--cold-start", action="store_true", help="time make('empc') in new processes")
+    ap.add_argument(
+        "--gc-freeze",
+        action="store_true",
+        help="gc.freeze() before the per-solve runs (what a real-time loop would do)",
+    )
     args = ap.parse_args()
     if args.cold_start:
         _cold_start()
@@ -108,39 +125,62 @@ def main() -> None:
         "empc (bounded, estimator)": lambda: make("empc", "TruckRollover-v0"),
         "empc (bounded, no estimator)": lambda: make("empc-paper", "TruckRollover-v0"),
         "empc (scan, estimator)": lambda: _scan(make("empc", "TruckRollover-v0")),
+        "empc (walk, no lists, estimator)": lambda: _lists(make("empc", "TruckRollover-v0"), 0),
+        "empc (walk, all lists, estimator)": lambda: _lists(
+            make("empc", "TruckRollover-v0"), 1 << 30
+        ),
     }
     if args.before:
         variants[f"empc (before: {args.before}, estimator)"] = lambda: _before(args.before)
-    for label, factory in variants.items():
-        if args.only not in label:
-            continue
-        t_all, c_all, steps_all, fallbacks, solves, misses = [], [], [], 0, 0, 0
-        stages = np.zeros(4, dtype=int)
-        for seed, sc in seeds:
+    wanted = args.only.split(",")
+    variants = {k: v for k, v in variants.items() if any(w in k for w in wanted)}
+    acc = {
+        label: {"t": [], "c": [], "steps": [], "qp": 0, "n": 0, "misses": 0, "outside": 0, "gc": []}
+        for label in variants
+    }
+    stages = {label: np.zeros(4, dtype=int) for label in variants}
+    if args.gc_freeze:
+        gc.collect()
+        gc.freeze()  # everything built so far leaves the collector's generations
+    # Seeds outer, variants inner: the load of a shared machine drifts over minutes, so every
+    # variant sees the same load (a variant-by-variant loop skewed medians by up to 70 %).
+    for seed, sc in seeds:
+        for label, factory in variants.items():
+            a = acc[label]
             ctrl = factory()
-            times, cpu = _timed(ctrl)
+            hits: list[int] = []
+            times, cpu = _timed(ctrl, hits)
             rollout(gym.make("TruckRollover-v0", scenario=sc), ctrl, seed=seed)
-            t_all += times
-            c_all += cpu
+            a["gc"] += [len(a["t"]) + i for i in hits]
+            a["t"] += times
+            a["c"] += cpu
             if isinstance(ctrl, TruckEMPC):
-                fallbacks += ctrl.fallbacks
-                solves += len(ctrl.regions)
-                steps_all += ctrl.law.walk_steps
-                misses += ctrl.law.walk_misses
+                a["qp"] += ctrl.fallbacks
+                a["outside"] += getattr(ctrl, "outside", 0)
+                a["n"] += len(ctrl.regions)
+                a["steps"] += ctrl.law.walk_steps
+                a["misses"] += ctrl.law.walk_misses
                 if hasattr(ctrl.law, "stage_counts"):
-                    stages = stages + ctrl.law.stage_counts
-        c = np.asarray(c_all) * 1e3
+                    stages[label] = stages[label] + ctrl.law.stage_counts
+    for label, a in acc.items():
+        c = np.asarray(a["c"]) * 1e3
         extra = f"cpu {np.percentile(c, 50):.4f} / {np.percentile(c, 99):.4f} / {c.max():.4f}"
-        if solves:
-            w = np.asarray(steps_all) if steps_all else np.zeros(1)
+        if a["gc"]:
+            quiet = np.delete(c, a["gc"])
+            extra += f" ({len(a['gc'])} solves with a GC pause; max without {quiet.max():.4f})"
+        if a["n"]:
+            w = np.asarray(a["steps"]) if a["steps"] else np.zeros(1)
             extra += (
-                f"; fallbacks {fallbacks}/{solves} ({100 * fallbacks / solves:.2f} %); walk misses"
-                f" {misses}; facets crossed p50 {np.percentile(w, 50):.0f} p99"
-                f" {np.percentile(w, 99):.0f} max {w.max():.0f}"
+                f"; QP answers {a['qp']}/{a['n']} ({100 * a['qp'] / a['n']:.2f} %; outside"
+                f" every stored region {a['outside']}); walk misses {a['misses']}; facets"
+                f" crossed p50 {np.percentile(w, 50):.0f} p99 {np.percentile(w, 99):.0f} max"
+                f" {w.max():.0f}"
             )
-            if stages.any():
-                extra += f"; found by walk / candidates / top / none {'/'.join(map(str, stages))}"
-        _row(label, np.asarray(t_all) * 1e3, extra)
+            if stages[label].any():
+                extra += "; found by walk / candidates / top / none " + "/".join(
+                    map(str, stages[label])
+                )
+        _row(label, np.asarray(a["t"]) * 1e3, extra)
 
 
 def _scan(ctrl: TruckEMPC) -> TruckEMPC:
@@ -153,6 +193,12 @@ def _scan(ctrl: TruckEMPC) -> TruckEMPC:
             ctrl.law.method = "scan"
 
     ctrl.reset = reset
+    return ctrl
+
+
+def _lists(ctrl: TruckEMPC, n: int) -> TruckEMPC:
+    """``empc`` with at most ``n`` candidate/top-list region tests after a failed walk."""
+    ctrl.LIST_TESTS = n
     return ctrl
 
 
@@ -173,7 +219,23 @@ def _before(rev: str) -> TruckEMPC:
         # a real file: numba's cache=True needs one to locate its cache
         src = Path(tempfile.gettempdir()) / f"vehgym_before_{rev}" / "explicit_mpc_before.py"
         src.parent.mkdir(parents=True, exist_ok=True)
-        src.write_text(_git_show(rev, "vehgym/baselines/explicit_mpc.py"))
+        code = _git_show(rev, "vehgym/baselines/explicit_mpc.py")
+        try:  # that revision's compiled point location, if it had one
+            loc = _git_show(rev, "vehgym/baselines/_point_location.py")
+        except subprocess.CalledProcessError:
+            loc = ""
+        if loc:
+            (src.parent / "point_location_before.py").write_text(loc)
+            lname = "vehgym.baselines._before_point_location"
+            lspec = importlib.util.spec_from_file_location(
+                lname, src.parent / "point_location_before.py"
+            )
+            assert lspec is not None and lspec.loader is not None
+            lmod = importlib.util.module_from_spec(lspec)
+            sys.modules[lname] = lmod
+            lspec.loader.exec_module(lmod)
+            code = code.replace("from ._point_location import", f"from {lname} import")
+        src.write_text(code)
         name = "vehgym.baselines._before_explicit_mpc"
         spec = importlib.util.spec_from_file_location(name, src)
         assert spec is not None and spec.loader is not None
@@ -193,17 +255,48 @@ def _before(rev: str) -> TruckEMPC:
         if v not in _BEFORE:
             data = json.loads(_git_show(rev, f"vehgym/baselines/data/truck_empc_of_v{v:.1f}.json"))
             sets = [tuple(a) for a in data["active_sets"]]
-            law = _BEFORE["module"].ExplicitLaw(ctrl.law.qp, sets, data["counts"], n_out=3)
+            cls = _BEFORE["module"].ExplicitLaw
+            kw = {}
+            if "transitions" in inspect.signature(cls).parameters:
+                kw["transitions"] = [tuple(t) for t in data.get("transitions", [])]
+            law = cls(ctrl.law.qp, sets, data["counts"], n_out=3, **kw)
             # compile its kernels now (this copy is not in numba's cache): no JIT in the timings
             warm = law.fresh()
             for th in (np.zeros(ctrl.law.qp.F.shape[1]), np.ones(ctrl.law.qp.F.shape[1])):
                 warm.evaluate(th)
                 warm.method = "scan"
             _BEFORE[v] = law
-        ctrl.law = _BEFORE[v].fresh()
+        ctrl.law = _OldLaw(_BEFORE[v].fresh())
 
     ctrl.reset = reset
     return ctrl
+
+
+class _OldLaw:
+    """An old revision's ExplicitLaw behind today's ``solve``, with that revision's miss path
+    (a cold DAQP solve of the law's mpQP, then :meth:`anchor` on its active set)."""
+
+    def __init__(self, law) -> None:
+        self._law = law
+
+    def __getattr__(self, name):
+        return getattr(self._law, name)
+
+    def __setattr__(self, name, value):
+        if name == "_law":
+            object.__setattr__(self, name, value)
+        elif name != "max_list_tests":  # (no such setting then)
+            setattr(self._law, name, value)
+
+    def solve(self, theta):
+        du, j = self._law.evaluate(theta)
+        if j >= 0:
+            return du, j, ExplicitLaw.LOCATED
+        z, flag = solve_exact(self._law.qp, theta)
+        if flag <= 0:
+            return None, -1, ExplicitLaw.QP_FAILED
+        self._law.anchor(theta, active_set_of(self._law.qp, theta, z))
+        return z[:3], -1, ExplicitLaw.QP_OUTSIDE
 
 
 _COLD = """

@@ -238,3 +238,87 @@ def test_laws_are_built_once_per_process():
     b.reset(env)
     assert a.law is not b.law  # own point-location state ...
     assert a.law.arrays["Z"] is b.law.arrays["Z"]  # ... over the same regions
+
+
+def _exact(qp, th):
+    """Independent reference: a cold DAQP solve at a 1e-12 primal tolerance."""
+    import daqp
+
+    f, w = qp.at(th)
+    x, _, flag, _ = daqp.solve(
+        qp.H, f, qp.G, w, np.full(w.size, -1e30), np.zeros(w.size, np.int32), primal_tol=1e-12
+    )
+    assert flag > 0
+    return x
+
+
+@pytest.fixture(scope="module")
+def holed(paper):
+    """The 15 m/s law with every second region the paper closed loop visits removed: the loop
+    leaves the stored regions often (the QP path) and re-enters them (the walk)."""
+    empc, _, _ = paper
+    visited = sorted({j for j in empc.regions if j >= 0})
+    drop = set(visited[1::2])
+    sets = [a for i, a in enumerate(empc.law.active_sets) if i not in drop]
+    return ExplicitLaw(empc.law.qp, sets, n_out=3), np.array(empc.thetas)
+
+
+def test_solve_answers_every_parameter_exactly_and_names_the_region(holed):
+    """ExplicitLaw.solve: a stored region where the bounded location finds one, else the law's
+    mpQP by hot-started DAQP, whose optimal active set names the stored region θ is in (or
+    none).  Every answer equals an independent tight DAQP solve; the QP's region verdict
+    agrees with the exhaustive scan; the same holds with the scan location and with no list
+    tests at all (the walk, then the QP)."""
+    law0, thetas = holed
+    qp = law0.qp
+    refs = [_exact(qp, th)[:3] for th in thetas]
+    for method, lists in (("bounded", 8), ("bounded", 0), ("scan", 8)):
+        law = law0.fresh()
+        law.method, law.max_list_tests = method, lists
+        sources = np.zeros(4, dtype=int)
+        for th, ref in zip(thetas, refs, strict=True):
+            du, j, source = law.solve(th)
+            sources[source] += 1
+            assert du is not None
+            # located: the region's affine map (exact up to the 1e-8 membership tolerance);
+            # the QP: exact to rounding
+            tol = 1e-6 if source == ExplicitLaw.LOCATED else 1e-9
+            assert np.max(np.abs(du - ref)) <= tol, (method, lists, source)
+            if source == ExplicitLaw.QP_OUTSIDE:
+                assert law0.locate_scan(th) < 0  # θ really is in no stored region
+            elif source == ExplicitLaw.QP_IN_REGION:
+                a = law0.arrays
+                assert np.max(np.abs(a["Z"][j, :3] @ th + a["z0"][j, :3] - du)) <= 1e-6
+        # measured: bounded/8 158 located, 15 QP in a region, 202 outside every region
+        assert sources[ExplicitLaw.QP_OUTSIDE] >= 100 and sources[ExplicitLaw.LOCATED] >= 100
+        if method == "bounded":
+            assert sources[ExplicitLaw.QP_IN_REGION] >= 5
+        if lists == 0:
+            assert law.stage_counts[1] == law.stage_counts[2] == 0  # no list test was made
+
+
+def test_hot_start_from_the_optimal_active_set_needs_one_pivot(holed):
+    """DAQP's sense flags really seed the working set: started from the optimal active set the
+    solve takes at most one iteration where a cold start takes one per active constraint."""
+    from vehgym.baselines._law_qp import HotStartQP
+
+    law, thetas = holed
+    qp = law.qp
+    hq = HotStartQP(qp.H, qp.F, qp.f0, qp.G)
+    checked = 0
+    for k in range(0, len(thetas) - 180, 20):
+        th, other = thetas[k], thetas[k + 180]
+        b = qp.W @ th + qp.w0
+        z, lam, flag = hq.solve(th, b, np.zeros(0, dtype=np.int64))
+        cold = hq.iterations
+        act = np.flatnonzero(lam)
+        # leave the workspace on another parameter's working set, then seed θ's optimal one
+        _, lam_o, _ = hq.solve(other, qp.W @ other + qp.w0, np.zeros(0, dtype=np.int64))
+        if act.size < 3 or set(np.flatnonzero(lam_o)) == set(act):
+            continue
+        assert flag > 0 and cold >= act.size
+        z2, _, flag2 = hq.solve(th, b, act)
+        assert flag2 > 0 and hq.iterations <= 1
+        assert np.max(np.abs(z2 - z)) <= 1e-12
+        checked += 1
+    assert checked >= 5

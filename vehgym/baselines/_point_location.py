@@ -15,8 +15,9 @@ hold the inverses; 0 marks a row that is constant in θ and satisfied, or an act
 tolerance is relative, as in the explicit form.
 
 :func:`locate_bounded` is the online point location; it tests at most
-``max_walk + 1 + 4 * K + len(top)`` regions (K: the candidate-list length) and then gives up
-(the caller solves the QP):
+``max_walk + 1 + max_tests`` regions (``max_tests``: the caller's budget for the lists below,
+at most ``4 * K + len(top)``; K: the candidate-list length) and then gives up (the caller solves
+the QP, :meth:`ExplicitLaw.solve`, whose optimal active set names the region):
 
 1. **walk**: from the last located parameter θ0 in region j, follow θ(t) = θ0 + t (θ1 − θ0)
    through stored facet neighbours (the parametric active-set path), at most ``max_walk``
@@ -29,27 +30,71 @@ tolerance is relative, as in the explicit form.
    from that set;
 3. **top list**: the most visited regions (an episode's first step: the parameter at rest).
 
+Cost of one region test for the truck law (95 parameters, 202 rows, measured): ~1 µs with the
+region's data in cache; b(θ) once per call ~1.7 µs (dense over W's 54 nonzero columns; the
+earlier CSR form was a serial chain of dependent adds, 5-10 µs); a walk step ~4 µs.
+
 Every region is exact, so the search order changes only the time, never the answer.
 """
 
 from __future__ import annotations
 
 import numba
+import numpy as np
 
-__all__ = ["locate_bounded", "locate_scan", "b_vector"]
+__all__ = ["locate_bounded", "locate_scan", "b_vector", "LAW_ARRAYS"]
+
+#: The law's arrays :func:`locate_bounded` takes last, in order (``ExplicitLaw`` passes them as
+#: one prebuilt tuple: no per-call lookups)
+LAW_ARRAYS = (
+    "Wcols",
+    "Wc",
+    "w0",
+    "G",
+    "Z",
+    "z0",
+    "act_ptr",
+    "act_idx",
+    "Lam",
+    "lam0",
+    "dsc",
+    "psc",
+    "pnb",
+    "dnb",
+    "sw_start",
+    "sw_idx",
+    "sw_add",
+    "sw_rem",
+    "cand_start",
+    "cand_idx",
+    "top",
+)
 
 
-@numba.njit(cache=True)
-def b_vector(theta, Wp, Wi, Wv, w0, out):
-    """out = W θ + w0 with W in CSR form (W is ~25 % dense for the truck)."""
+#: LLVM fast-math flags of the kernels: reassociation (SIMD sums) and fused multiply-add.  The
+#: strict IEEE order made every dot product a serial chain of dependent adds (latency-bound:
+#: b(θ) took 5-10 µs, ~6x what the SIMD form takes); reassociation changes sums in the last
+#: bits only, far below the membership tolerance (1e-8 relative).  No nnan/ninf: comparisons
+#: keep their IEEE meaning.
+FASTMATH = {"reassoc", "contract"}
+
+
+@numba.njit(cache=True, fastmath=FASTMATH)
+def b_vector(theta, Wcols, Wc, w0, out):
+    """out = W θ + w0 with W stored densely over its nonzero columns ``Wcols`` (``Wc``: W's
+    rows on those columns; for the truck 54 of 95 columns: the previews enter only the cost)."""
+    nc = Wcols.shape[0]
+    t = np.empty(nc)
+    for k in range(nc):
+        t[k] = theta[Wcols[k]]
     for i in range(w0.shape[0]):
         acc = w0[i]
-        for t in range(Wp[i], Wp[i + 1]):
-            acc += Wv[t] * theta[Wi[t]]
+        for k in range(nc):
+            acc += Wc[i, k] * t[k]
         out[i] = acc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _z_of(theta, Z, z0, j, out):
     n, dim = Z.shape[1], Z.shape[2]
     for a in range(n):
@@ -59,7 +104,7 @@ def _z_of(theta, Z, z0, j, out):
         out[a] = acc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _inside(theta, b, j, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, z):
     """θ (with b = b(θ)) satisfies region j's inequalities to ``tol``; exits at the first
     violated row, dual rows (cheap) first."""
@@ -87,7 +132,7 @@ def _inside(theta, b, j, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, z):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _walk(
     theta0,
     b0,
@@ -199,7 +244,7 @@ def _walk(
     return -1, j, max_walk
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def locate_bounded(
     theta,
     theta0,
@@ -208,9 +253,15 @@ def locate_bounded(
     hint,
     max_walk,
     tol,
-    Wp,
-    Wi,
-    Wv,
+    max_tests,
+    extra,
+    b,
+    za,
+    zb,
+    probe,
+    bprobe,
+    Wcols,
+    Wc,
     w0,
     G,
     Z,
@@ -229,22 +280,18 @@ def locate_bounded(
     sw_rem,
     cand_start,
     cand_idx,
-    extra,
     top,
-    b,
-    za,
-    zb,
-    probe,
-    bprobe,
 ):
-    """Bounded point location (module docstring); writes b(θ) into ``b``.  ``extra``: more
+    """Bounded point location (module docstring); writes b(θ) into ``b``; the arguments from
+    ``Wcols`` on are the law's (read-only) arrays, :data:`LAW_ARRAYS` in order.  ``extra``: more
     candidates tried before the top list (the stored neighbours of an unstored active set the
-    caller's QP found last).
+    caller's QP found last); ``max_tests``: at most this many region tests after the walk
+    (candidate, extra and top lists together; 0: the walk only).
 
-    Returns (region or -1, facets crossed, stage): stage 0 walk, 1 candidate list, 2 top list,
-    3 not found; ``last`` (with θ0, b0) anchors the walk, ``hint`` (-1: none) is the last region
-    located."""
-    b_vector(theta, Wp, Wi, Wv, w0, b)
+    Returns (region or -1, facets crossed, stage, region the walk reached or -1): stage 0 walk,
+    1 candidate list, 2 top list, 3 not found; ``last`` (with θ0, b0) anchors the walk,
+    ``hint`` (-1: none) is the last region located."""
+    b_vector(theta, Wcols, Wc, w0, b)
     reached = -1
     steps = 0
     if last >= 0:
@@ -277,31 +324,41 @@ def locate_bounded(
             bprobe,
         )
         if j >= 0:
-            return j, steps, 0
+            return j, steps, 0, reached
+    tests = 0
     for k in range(3):
         src = reached if k == 0 else (last if k == 1 else hint)
         if src < 0 or (k == 1 and src == reached) or (k == 2 and (src == reached or src == last)):
             continue
         for t in range(cand_start[src], cand_start[src + 1]):
+            if tests >= max_tests:
+                return -1, steps, 3, reached
+            tests += 1
             c = cand_idx[t]
             if _inside(theta, b, c, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, za):
-                return c, steps, 1
+                return c, steps, 1, reached
     for t in range(extra.shape[0]):
+        if tests >= max_tests:
+            return -1, steps, 3, reached
+        tests += 1
         c = extra[t]
         if _inside(theta, b, c, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, za):
-            return c, steps, 1
+            return c, steps, 1, reached
     for t in range(top.shape[0]):
+        if tests >= max_tests:
+            return -1, steps, 3, reached
+        tests += 1
         c = top[t]
         if _inside(theta, b, c, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, za):
-            return c, steps, 2
-    return -1, steps, 3
+            return c, steps, 2, reached
+    return -1, steps, 3, reached
 
 
-@numba.njit(cache=True)
-def locate_scan(theta, tol, Wp, Wi, Wv, w0, G, Z, z0, ap, Lam, lam0, dsc, psc, b, za):
+@numba.njit(cache=True, fastmath=FASTMATH)
+def locate_scan(theta, tol, Wcols, Wc, w0, G, Z, z0, ap, Lam, lam0, dsc, psc, b, za):
     """Exhaustive point location over every region in stored order (most visited first):
     unbounded, for analysis (coverage checks, partition figures)."""
-    b_vector(theta, Wp, Wi, Wv, w0, b)
+    b_vector(theta, Wcols, Wc, w0, b)
     for j in range(Z.shape[0]):
         if _inside(theta, b, j, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, za):
             return j

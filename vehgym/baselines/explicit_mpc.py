@@ -18,8 +18,10 @@ parameters (closed loop on the paper and randomized scenarios, plus perturbed co
 one region, computed exactly.  Online, a compiled point location with a bounded worst case
 (:mod:`vehgym.baselines._point_location`: a walk through the region graph from the last
 located parameter, then bounded candidate lists, then the most visited regions) finds the
-region, then one affine map; where it finds none the caller falls back to the implicit QP
-(counted).
+region, then one affine map.  :meth:`ExplicitLaw.solve` answers everywhere: where the point
+location finds no region it solves the law's own QP at θ by DAQP hot-started from the active
+set of the region the walk reached (:mod:`vehgym.baselines._law_qp`; a few pivots, exact), and
+the optimal active set names the stored region θ is in, if any, for the next walk.
 
 The stored artefact is the list of active sets and the region-to-region transitions met in the
 training closed loops (small, deterministic to rebuild the regions from), keyed to a hash of
@@ -37,7 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._point_location import locate_bounded, locate_scan
+from ._law_qp import HotStartQP
+from ._point_location import LAW_ARRAYS, locate_bounded, locate_scan
 from .linear_mpc import BIG_BOUND
 
 __all__ = ["AffineQP", "ExplicitLaw", "affine_qp", "active_set_of"]
@@ -108,12 +111,22 @@ def affine_qp(
 
 
 def solve_exact(qp: AffineQP, theta: np.ndarray) -> tuple[np.ndarray, int]:
-    """High-accuracy solution of the QP at θ with DAQP (dual active set, exact to ~1e-12)."""
+    """High-accuracy solution of the QP at θ with DAQP (dual active set, exact to ~1e-12).
+
+    ``primal_tol`` 1e-10 (as LinearMPC's DAQP backend): with DAQP's default 1e-6 a row
+    violated by less than that could stay out of the active set, and the answer differed from
+    a 1e-12-tolerance solve by up to 9e-7 on the truck's held-out closed loops."""
     import daqp
 
     f, w = qp.at(theta)
     x, _fval, flag, _info = daqp.solve(
-        qp.H, f, qp.G, w, np.full(w.size, -1e30), np.zeros(w.size, dtype=np.int32)
+        qp.H,
+        f,
+        qp.G,
+        w,
+        np.full(w.size, -1e30),
+        np.zeros(w.size, dtype=np.int32),
+        primal_tol=1e-10,
     )
     return np.asarray(x, float), int(flag)
 
@@ -228,13 +241,10 @@ class ExplicitLaw:
         self.active_sets = [tuple(active_sets[i]) for i in kept.tolist()]
         self.counts = [int(counts[i]) for i in kept.tolist()]
         self.index = {a: i for i, a in enumerate(self.active_sets)}
-        # W in CSR form (b(θ) = W θ + w0 once per call)
+        # W densely on its nonzero columns (b(θ) = W θ + w0 once per call, SIMD)
         W = qp.W
-        nz = W != 0
-        self._Wp = np.zeros(W.shape[0] + 1, dtype=np.int64)
-        self._Wp[1:] = np.cumsum(nz.sum(axis=1))
-        self._Wi = np.ascontiguousarray(np.nonzero(nz)[1].astype(np.int64))
-        self._Wv = np.ascontiguousarray(W[nz])
+        self._Wcols = np.flatnonzero(np.any(W != 0, axis=0)).astype(np.int64)
+        self._Wc = np.ascontiguousarray(W[:, self._Wcols], dtype=np.float64)
         self._w0 = np.ascontiguousarray(qp.w0, dtype=np.float64)
         self._G = np.ascontiguousarray(qp.G, dtype=np.float64)
         # transitions between stored regions (indices in stored order), as saved
@@ -251,8 +261,14 @@ class ExplicitLaw:
                 self._supersets.setdefault(act[:t] + act[t + 1 :], []).append(k)
         if not all(k in self.arrays for k in GRAPH_ARRAYS):
             self.arrays = {**self.arrays, **self._graph(kept, self.transitions)}
+        # the kernel's law arrays in its order, prebuilt (no dict lookups per call)
+        named = {**self.arrays, "Wcols": self._Wcols, "Wc": self._Wc, "w0": self._w0, "G": self._G}
+        self._law_arrays = tuple(named[k] for k in LAW_ARRAYS)
         self.method = "bounded"
         self.max_walk = 16
+        #: region tests after a failed walk (candidate, extra and top lists together); the
+        #: default tries every list (at most 4 K_CANDIDATES + K_TOP tests)
+        self.max_list_tests = 1 << 30
         dim, m = qp.F.shape[1], qp.G.shape[0]
         self._b = np.empty(m)
         self._b_last = np.empty(m)
@@ -356,6 +372,9 @@ class ExplicitLaw:
     def _reset_state(self) -> None:
         self._last = -1
         self._hint = -1
+        self._reached = -1
+        self._qp_last = False  # the last answer was the QP's (its working set is the warm start)
+        self._hot: HotStartQP | None = None
         self._extra = np.zeros(0, dtype=np.int64)
         self._theta_last: np.ndarray | None = None
         self.walk_steps: list[int] = []
@@ -501,6 +520,9 @@ class ExplicitLaw:
         c._b, c._b_last = np.empty_like(self._b), np.empty_like(self._b_last)
         c._za, c._zb = np.empty_like(self._za), np.empty_like(self._zb)
         c._probe, c._bprobe = np.empty_like(self._probe), np.empty_like(self._bprobe)
+        # its own DAQP workspace (the hot start is per-instance state), set up now: not in a solve
+        qp = self.qp
+        c._hot = HotStartQP(qp.H, qp.F, qp.f0, qp.G) if self.n_regions else None
         return c
 
     def anchor(self, theta: np.ndarray, active_set: tuple[int, ...]) -> int:
@@ -519,6 +541,9 @@ class ExplicitLaw:
             # θ is in no stored region; the next parameters likely re-enter one next to this
             # active set: the stored sets one constraint away become extra candidates
             self._theta_last = None
+            if self.max_list_tests <= 0:
+                self._extra = self._extra[:0]  # no list tests: the next miss goes to the QP
+                return j
             near = [self.index.get(act[:k] + act[k + 1 :], -1) for k in range(len(act))]
             near += self._supersets.get(act, [])
             near = list(dict.fromkeys(c for c in near if c >= 0))[: self.K_CANDIDATES]
@@ -550,9 +575,8 @@ class ExplicitLaw:
         theta = np.ascontiguousarray(theta, dtype=np.float64)
         if self.method == "scan":
             return self.locate_scan(theta)
-        a = self.arrays
         anchored = self._last >= 0 and self._theta_last is not None
-        j, steps, stage = locate_bounded(
+        j, steps, stage, reached = locate_bounded(
             theta,
             self._theta_last if anchored else theta,
             self._b_last,
@@ -560,36 +584,17 @@ class ExplicitLaw:
             self._hint,
             self.max_walk,
             self.tol,
-            self._Wp,
-            self._Wi,
-            self._Wv,
-            self._w0,
-            self._G,
-            a["Z"],
-            a["z0"],
-            a["act_ptr"],
-            a["act_idx"],
-            a["Lam"],
-            a["lam0"],
-            a["dsc"],
-            a["psc"],
-            a["pnb"],
-            a["dnb"],
-            a["sw_start"],
-            a["sw_idx"],
-            a["sw_add"],
-            a["sw_rem"],
-            a["cand_start"],
-            a["cand_idx"],
+            self.max_list_tests,
             self._extra,
-            a["top"],
             self._b,
             self._za,
             self._zb,
             self._probe,
             self._bprobe,
+            *self._law_arrays,
         )
         self.stage_counts[stage] += 1
+        self._reached = int(reached)
         if anchored:
             self.walk_steps.append(int(steps))
             if stage != 0:
@@ -604,15 +609,16 @@ class ExplicitLaw:
         return int(j)
 
     def locate_scan(self, theta: np.ndarray) -> int:
-        """Exhaustive location (every region, most visited first): unbounded, for analysis."""
+        """Exhaustive location (every region, most visited first): unbounded, for analysis.
+        Writes b(θ) and z(θ) into the scratch ``_b``, ``_za`` as :meth:`locate` does
+        (:meth:`solve` reads them)."""
         a = self.arrays
         return int(
             locate_scan(
                 np.ascontiguousarray(theta, dtype=np.float64),
                 self.tol,
-                self._Wp,
-                self._Wi,
-                self._Wv,
+                self._Wcols,
+                self._Wc,
                 self._w0,
                 self._G,
                 a["Z"],
@@ -622,8 +628,8 @@ class ExplicitLaw:
                 a["lam0"],
                 a["dsc"],
                 a["psc"],
-                np.empty(self._w0.size),
-                np.empty(self.qp.H.shape[0]),
+                self._b,
+                self._za,
             )
         )
 
@@ -634,6 +640,59 @@ class ExplicitLaw:
             return None, -1
         k = self.n_out
         return self.arrays["Z"][j, :k] @ theta + self.arrays["z0"][j, :k], j
+
+    #: :meth:`solve` answer sources
+    LOCATED, QP_IN_REGION, QP_OUTSIDE, QP_FAILED = 0, 1, 2, 3
+
+    def solve(self, theta: np.ndarray) -> tuple[np.ndarray | None, int, int]:
+        """The law at θ, exact everywhere: (first ``n_out`` entries of z*(θ), region or -1,
+        source).
+
+        Source :attr:`LOCATED`: the bounded point location found stored region j (affine map).
+        Otherwise the law's own QP is solved at θ by DAQP (:class:`~._law_qp.HotStartQP`),
+        hot-started from the active set of the region the walk reached (else of the last
+        located region, else the previous QP's working set): :attr:`QP_IN_REGION` if the
+        optimal active set is a stored region's (the region is returned and the next walk
+        starts there), :attr:`QP_OUTSIDE` if θ lies in no stored region, :attr:`QP_FAILED`
+        (None) if DAQP fails (the caller answers otherwise)."""
+        theta = np.ascontiguousarray(theta, dtype=np.float64)
+        j = self.locate(theta)
+        k = self.n_out
+        if j >= 0:
+            self._qp_last = False
+            # the membership test that found j computed z(θ) = Z_j θ + z0_j into _za
+            return self._za[:k].copy(), j, self.LOCATED
+        if self._hot is None:
+            qp = self.qp
+            self._hot = HotStartQP(qp.H, qp.F, qp.f0, qp.G)
+        warm = None  # the previous QP's working set
+        if not self._qp_last:
+            # the region the walk reached, else the last located, else the most visited one
+            src = self._reached if self._reached >= 0 else max(self._hint, 0)
+            ptr = self.arrays["act_ptr"]
+            warm = self.arrays["act_idx"][ptr[src] : ptr[src + 1]]
+        # b(θ) = Wθ + w0 is in self._b: locate wrote it (and keeps it on a miss)
+        b = self._b
+        z, lam, flag = self._hot.solve(theta, b, warm)
+        if flag <= 0:
+            self._qp_last = False
+            self._last, self._theta_last = -1, None
+            return None, -1, self.QP_FAILED
+        self._qp_last = True
+        act = tuple(np.flatnonzero(lam).tolist())
+        j = self.index.get(act, -1)
+        if j < 0:  # weakly active rows (zero multiplier) in a stored set: by the residual, as
+            # the build's active_set_of (b is b(θ) already)
+            act = tuple(np.flatnonzero(self._G @ z - b >= -1e-7 * (1.0 + np.abs(b))).tolist())
+            j = self.index.get(act, -1)
+        if j >= 0:
+            self._last = self._hint = j
+            self._extra = self._extra[:0]
+            self._theta_last = theta.copy()
+            self._b_last, self._b = self._b, self._b_last
+        else:
+            self.anchor(theta, act)
+        return z[:k].copy(), j, self.QP_IN_REGION if j >= 0 else self.QP_OUTSIDE
 
     # ------------------------------------------------------------------ storage
     def save(self, path: Path, key: str, meta: dict) -> None:

@@ -6,8 +6,12 @@ The mpQP parameter is θ = [x (6), u_prev (3), Y_ref preview (H_p), δ_f preview
 u_min (3), u_max (3), ŵ (4)] (the state-dependent Eq. 25 rear-steer bound enters through
 u_min/u_max; ŵ, the estimator's disturbance estimate, only for the offset-free design, whose
 laws are ``truck_empc_of_v<speed>.json``; ``empc-paper`` uses the estimator-free laws).
-Regions come from partial enumeration (:mod:`vehgym.baselines.explicit_mpc`); outside them the
-controller falls back to the implicit QP and counts it (``stats()["fallbacks"]``).
+Regions come from partial enumeration (:mod:`vehgym.baselines.explicit_mpc`).  Where the
+bounded point location (a walk of at most 16 facets, then at most :attr:`TruckEMPC.LIST_TESTS`
+list tests) finds no region, the law's own mpQP is solved at θ by DAQP hot-started from the
+region the walk reached (exact, ~10-40 µs; :meth:`ExplicitLaw.solve`) and counted
+(``stats()["fallbacks"]``; ``stats()["outside"]``: of those, θ in no stored region); only if
+DAQP fails does the implicit MPC answer.
 
 One stored law needs one prediction model, so the explicit MPC is **speed-scheduled**: a law per
 design speed in :data:`SPEED_BANDS` (the randomized family's 12–18 m/s; the paper's 15 m/s is one
@@ -261,7 +265,7 @@ class SpeedBandWarning(UserWarning):
 
 
 class TruckEMPC(TruckMPC):
-    """Explicit MPC: point location + affine map; implicit QP fallback outside the regions.
+    """Explicit MPC: point location + affine map; the law's mpQP (hot-started DAQP) elsewhere.
 
     With ``design=None`` the law is chosen per episode from :data:`SPEED_BANDS` (nearest to the
     scenario speed); a given design (its ``v_design`` set) uses its one law.
@@ -276,10 +280,14 @@ class TruckEMPC(TruckMPC):
     parameters, ``dt`` or design) is refused with a ``ValueError`` that says how to build one.
     """
 
-    lazy_qp = True  # the implicit QP only answers outside the regions
+    lazy_qp = True  # the implicit MPC's QP only answers if DAQP fails on the law's mpQP
     #: Scenario speeds within this of a law's design speed use that law, m/s (the build's
     #: closed-loop scenarios span ±0.75 m/s around each design speed, _collect_thetas).
     BAND_HALF_WIDTH = 0.75
+    #: Region tests after a failed walk before the hot-started QP answers: one test costs
+    #: 1-3 µs, the QP ~10-40 µs and it finds the region by its active set, so long lists only
+    #: lengthen the tail (measured: README "Explicit law tail").
+    LIST_TESTS = 8
 
     def __init__(
         self,
@@ -297,7 +305,8 @@ class TruckEMPC(TruckMPC):
         self.law: ExplicitLaw | None = None
         self._laws: dict[float, tuple[ExplicitLaw, dict]] = {}
         self.regions: list[int] = []
-        self.fallbacks = 0
+        self.fallbacks = 0  # solves a QP answered (no stored region found by point location)
+        self.outside = 0  # ... of them, θ in no stored region (or DAQP failed)
         self.out_of_band = False
 
     def _law_speed(self, v0: float) -> float | None:
@@ -340,6 +349,7 @@ class TruckEMPC(TruckMPC):
         super().reset(env)
         self.regions = []
         self.fallbacks = 0
+        self.outside = 0
         if self.env.scenario is None or self.out_of_band:
             return
         v_design = self.design.v_design
@@ -369,6 +379,7 @@ class TruckEMPC(TruckMPC):
             self.law = self._laws[v][0]
         self.meta = self._laws[v][1]
         self.law = self.law.fresh()  # a new episode: no anchor for the walk
+        self.law.max_list_tests = self.LIST_TESTS
 
     def _raise_no_law(self, path: Path, key: str, v: float) -> None:
         paper = " --paper" if self.design.estimator is None else ""
@@ -395,33 +406,31 @@ class TruckEMPC(TruckMPC):
             return super().solve_qp(args)
         theta = pack_theta(args)
         assert self.law is not None, "reset(env) loads the law"
-        du, j = self.law.evaluate(theta)
+        # Stored region (walk, then at most LIST_TESTS list tests), else the law's own mpQP at θ
+        # by DAQP hot-started from the region the walk reached (exact; its optimal active set
+        # names the stored region, if any, that the next walk starts from).
+        du, j, source = self.law.solve(theta)
         self.regions.append(j)
-        if j < 0:
-            # No stored region found: solve the same QP, the law's affine mpQP at θ, with DAQP
-            # (exact active set; ~0.1 ms against ~0.5 ms for the implicit MPC's path, which
-            # rebuilds the condensed QP from the arguments) and anchor the next location on its
-            # active set.  Only if that fails does the implicit MPC (with its fallback plan) answer.
+        if source != ExplicitLaw.LOCATED:
             self.fallbacks += 1
-            z, flag = solve_exact(self.law.qp, theta)
-            if flag > 0:
-                self.law.anchor(theta, active_set_of(self.law.qp, theta, z))
-                return args["u_prev"] + z[: self._nu]
-            u0 = super().solve_qp(args)
-            # Anchor the next walk on the implicit solution's active set (z = [ΔU, slack]).
-            sol = self.last_solution
-            dU = np.diff(sol.U, axis=0, prepend=np.asarray(args["u_prev"], float)[None, :])
-            z = np.concatenate([dU.ravel(), sol.slack])
-            self.law.anchor(theta, active_set_of(self.law.qp, theta, z))
-            return u0
-        assert du is not None
-        return args["u_prev"] + du
+            self.outside += source != ExplicitLaw.QP_IN_REGION
+        if du is not None:
+            return args["u_prev"] + du
+        # DAQP failed on the law's QP: the implicit MPC (with its fallback plan) answers, and
+        # the next walk is anchored on its solution's active set (z = [ΔU, slack]).
+        u0 = super().solve_qp(args)
+        sol = self.last_solution
+        dU = np.diff(sol.U, axis=0, prepend=np.asarray(args["u_prev"], float)[None, :])
+        z = np.concatenate([dU.ravel(), sol.slack])
+        self.law.anchor(theta, active_set_of(self.law.qp, theta, z))
+        return u0
 
     def stats(self) -> dict[str, float]:
         s = super().stats()
         n = len(self.regions)
         s["solves"] = float(n)
         s["fallbacks"] = float(self.fallbacks)
+        s["outside"] = float(self.outside)
         s["walk_misses"] = float(self.law.walk_misses) if self.law else 0.0
         s["coverage"] = float(1 - self.fallbacks / n) if n else float("nan")
         s["regions"] = float(self.law.n_regions) if self.law and not self.out_of_band else 0.0

@@ -90,7 +90,15 @@ def main() -> None:
         action="store_true",
         help="gc.freeze() before the per-solve runs (what a real-time loop would do)",
     )
+    ap.add_argument(
+        "--components",
+        action="store_true",
+        help="time the explicit law's pieces (b(θ), a region test, the hot-started QP) and exit",
+    )
     args = ap.parse_args()
+    if args.components:
+        _components(args.held_out)
+        return
     if args.cold_start:
         _cold_start()
 
@@ -135,7 +143,17 @@ def main() -> None:
     wanted = args.only.split(",")
     variants = {k: v for k, v in variants.items() if any(w in k for w in wanted)}
     acc = {
-        label: {"t": [], "c": [], "steps": [], "qp": 0, "n": 0, "misses": 0, "outside": 0, "gc": []}
+        label: {
+            "t": [],
+            "c": [],
+            "steps": [],
+            "qp": 0,
+            "n": 0,
+            "misses": 0,
+            "outside": 0,
+            "gc": [],
+            "src": [],
+        }
         for label in variants
     }
     stages = {label: np.zeros(4, dtype=int) for label in variants}
@@ -143,9 +161,13 @@ def main() -> None:
         gc.collect()
         gc.freeze()  # everything built so far leaves the collector's generations
     # Seeds outer, variants inner: the load of a shared machine drifts over minutes, so every
-    # variant sees the same load (a variant-by-variant loop skewed medians by up to 70 %).
-    for seed, sc in seeds:
-        for label, factory in variants.items():
+    # variant sees the same load (a variant-by-variant loop skewed medians by up to 70 %); the
+    # order rotates per seed, so no variant always runs after the same one (whose memory
+    # traffic sets the cache state it starts from).
+    order = list(variants.items())
+    for i, (seed, sc) in enumerate(seeds):
+        r = i % len(order) if order else 0
+        for label, factory in order[r:] + order[:r]:
             a = acc[label]
             ctrl = factory()
             hits: list[int] = []
@@ -158,6 +180,7 @@ def main() -> None:
                 a["qp"] += ctrl.fallbacks
                 a["outside"] += getattr(ctrl, "outside", 0)
                 a["n"] += len(ctrl.regions)
+                a["src"] += getattr(ctrl, "sources", [])
                 a["steps"] += ctrl.law.walk_steps
                 a["misses"] += ctrl.law.walk_misses
                 if hasattr(ctrl.law, "stage_counts"):
@@ -176,11 +199,96 @@ def main() -> None:
                 f" crossed p50 {np.percentile(w, 50):.0f} p99 {np.percentile(w, 99):.0f} max"
                 f" {w.max():.0f}"
             )
+            if len(a["src"]) == c.size:
+                slow = np.argsort(-c)[: max(1, c.size // 100)]
+                located = int(np.sum(np.asarray(a["src"])[slow] == ExplicitLaw.LOCATED))
+                extra += f"; slowest 1 %: {located} located, {slow.size - located} QP"
             if stages[label].any():
                 extra += "; found by walk / candidates / top / none " + "/".join(
                     map(str, stages[label])
                 )
         _row(label, np.asarray(a["t"]) * 1e3, extra)
+
+
+def _components(held_out: int) -> None:
+    """Per-call time of the explicit law's pieces, replayed on the recorded closed-loop
+    parameters of the paper scenario and ``held_out`` seeds (the kernels back to back, so their
+    data stay in cache: the work itself, without the closed loop's cache misses), and the
+    same replay of :meth:`ExplicitLaw.solve` by answer source."""
+    from vehgym.baselines._law_qp import HotStartQP
+    from vehgym.baselines._point_location import _inside, b_vector
+    from vehgym.baselines.truck_empc import pack_theta
+
+    class Recording(TruckEMPC):
+        def solve_qp(self, args):
+            self.thetas.append(pack_theta(args))
+            return super().solve_qp(args)
+
+        def reset(self, env):
+            super().reset(env)
+            self.thetas = []
+
+    runs = []
+    for seed, sc in [(0, "paper")] + [(1000 + i, "random") for i in range(held_out)]:
+        c = Recording()
+        rollout(gym.make("TruckRollover-v0", scenario=sc), c, seed=seed)
+        runs.append((c.law, np.array(c.thetas)))
+    tc = time.thread_time
+
+    def per_call(f, n=200) -> float:
+        f()
+        t0 = tc()
+        for _ in range(n):
+            f()
+        return (tc() - t0) / n * 1e6
+
+    law, T = runs[0]
+    a, th = law.arrays, T[200]
+    j = law.locate_scan(th)
+    b, z = np.empty(law._w0.size), np.empty(law.qp.H.shape[0])
+    lc = (law._Wcols, law._Wc, law._w0, b)
+    ins = (th, b, j, law._G, a["Z"], a["z0"], a["act_ptr"], a["Lam"], a["lam0"], a["dsc"])
+    print("explicit law pieces, replayed (thread CPU µs per call):")
+    print(
+        f"  b(θ) = Wθ + w0 (dense over W's {law._Wcols.size} nonzero columns): "
+        f"{per_call(lambda: b_vector(th, *lc), 5000):.2f}"
+    )
+    print(
+        "  one region test (θ inside):                         "
+        f"{per_call(lambda: _inside(*ins, a['psc'], law.tol, z), 5000):.2f}"
+    )
+    qp = law.qp
+    hq = HotStartQP(qp.H, qp.F, qp.f0, qp.G)
+    bb = qp.W @ th + qp.w0
+    _, lam, _ = hq.solve(th, bb, np.zeros(0, dtype=np.int64))
+    act = np.flatnonzero(lam)
+    cold = per_call(lambda: hq.solve(th, bb, np.zeros(0, dtype=np.int64)))
+    it_cold = hq.iterations
+    warm = per_call(lambda: hq.solve(th, bb, act))
+    print(
+        f"  hot-started QP, cold ({it_cold} iterations): {cold:.1f}; from the optimal active "
+        f"set ({hq.iterations}): {warm:.1f}"
+    )
+    ts: dict[int, list[float]] = {}
+    for law, T in runs:
+        w = law.fresh()
+        w.max_list_tests = TruckEMPC.LIST_TESTS
+        for th in T:
+            t0 = tc()
+            _, _, src = w.solve(th)
+            ts.setdefault(src, []).append(tc() - t0)
+    names = {0: "located", 1: "QP, stored region", 2: "QP, outside every region"}
+    allt = np.concatenate([np.asarray(v) for v in ts.values()]) * 1e3
+    print(
+        "  ExplicitLaw.solve replayed, ms p50 / p99 / max: "
+        f"{np.percentile(allt, 50):.4f} / {np.percentile(allt, 99):.4f} / {allt.max():.4f}"
+    )
+    for src, v in sorted(ts.items()):
+        t = np.asarray(v) * 1e3
+        print(
+            f"    {names.get(src, src)} ({t.size}): {np.percentile(t, 50):.4f} / "
+            f"{np.percentile(t, 99):.4f} / {t.max():.4f}"
+        )
 
 
 def _scan(ctrl: TruckEMPC) -> TruckEMPC:

@@ -7,8 +7,8 @@ u_min (3), u_max (3), ŵ (4)] (the state-dependent Eq. 25 rear-steer bound enter
 u_min/u_max; ŵ, the estimator's disturbance estimate, only for the offset-free design, whose
 laws are ``truck_empc_of_v<speed>.json``; ``empc-paper`` uses the estimator-free laws).
 Regions come from partial enumeration (:mod:`vehgym.baselines.explicit_mpc`).  Where the
-bounded point location (a walk of at most 16 facets, then at most :attr:`TruckEMPC.LIST_TESTS`
-list tests) finds no region, the law's own mpQP is solved at θ by DAQP hot-started from the
+bounded point location (a walk of at most 16 facets from the last region, then
+:attr:`TruckEMPC.LIST_TESTS` list tests: none by default) finds no region, the law's own mpQP is solved at θ by DAQP hot-started from the
 region the walk reached (exact, ~10-40 µs; :meth:`ExplicitLaw.solve`) and counted
 (``stats()["fallbacks"]``; ``stats()["outside"]``: of those, θ in no stored region); only if
 DAQP fails does the implicit MPC answer.
@@ -284,10 +284,12 @@ class TruckEMPC(TruckMPC):
     #: Scenario speeds within this of a law's design speed use that law, m/s (the build's
     #: closed-loop scenarios span ±0.75 m/s around each design speed, _collect_thetas).
     BAND_HALF_WIDTH = 0.75
-    #: Region tests after a failed walk before the hot-started QP answers: one test costs
-    #: 1-3 µs, the QP ~10-40 µs and it finds the region by its active set, so long lists only
-    #: lengthen the tail (measured: README "Explicit law tail").
-    LIST_TESTS = 8
+    #: Region tests after a failed walk before the hot-started QP answers (0: none).  A test
+    #: costs 1-3 µs, the QP 10-40 µs and it names the region by its active set; measured over
+    #: the paper scenario and 20 held-out seeds in three interleaved runs, no list tests gave
+    #: the lowest CPU p99 and max each time, 8 or all (up to 128) lists only lengthened the
+    #: tail (README "Explicit MPC", `bench_truck_controllers.py`).
+    LIST_TESTS = 0
 
     def __init__(
         self,
@@ -305,6 +307,7 @@ class TruckEMPC(TruckMPC):
         self.law: ExplicitLaw | None = None
         self._laws: dict[float, tuple[ExplicitLaw, dict]] = {}
         self.regions: list[int] = []
+        self.sources: list[int] = []
         self.fallbacks = 0  # solves a QP answered (no stored region found by point location)
         self.outside = 0  # ... of them, θ in no stored region (or DAQP failed)
         self.out_of_band = False
@@ -348,6 +351,7 @@ class TruckEMPC(TruckMPC):
                 self.law = None
         super().reset(env)
         self.regions = []
+        self.sources: list[int] = []  # ExplicitLaw.solve's answer source per solve
         self.fallbacks = 0
         self.outside = 0
         if self.env.scenario is None or self.out_of_band:
@@ -402,15 +406,17 @@ class TruckEMPC(TruckMPC):
     def solve_qp(self, args: dict[str, np.ndarray]) -> np.ndarray:
         if self.out_of_band:
             self.regions.append(-1)
+            self.sources.append(ExplicitLaw.QP_FAILED)  # (the implicit MPC answers)
             self.fallbacks += 1
             return super().solve_qp(args)
         theta = pack_theta(args)
         assert self.law is not None, "reset(env) loads the law"
-        # Stored region (walk, then at most LIST_TESTS list tests), else the law's own mpQP at θ
+        # Stored region (walk, then LIST_TESTS list tests), else the law's own mpQP at θ
         # by DAQP hot-started from the region the walk reached (exact; its optimal active set
         # names the stored region, if any, that the next walk starts from).
         du, j, source = self.law.solve(theta)
         self.regions.append(j)
+        self.sources.append(source)
         if source != ExplicitLaw.LOCATED:
             self.fallbacks += 1
             self.outside += source != ExplicitLaw.QP_IN_REGION

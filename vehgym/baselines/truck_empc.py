@@ -351,7 +351,7 @@ class TruckEMPC(TruckMPC):
                 self.law = None
         super().reset(env)
         self.regions = []
-        self.sources: list[int] = []  # ExplicitLaw.solve's answer source per solve
+        self.sources = []  # ExplicitLaw.solve's answer source per solve
         self.fallbacks = 0
         self.outside = 0
         if self.env.scenario is None or self.out_of_band:

@@ -22,7 +22,7 @@ from vehgym.evaluation import evaluate  # noqa: E402
 
 # (env id, algo) of every agent shipped from a seed sweep; README "Shipped agents: distribution
 # over seeds" has their tables.
-SWEPT = [("LateralTracking-v0", "ppo")]
+SWEPT = [("LateralTracking-v0", "ppo"), ("WheelSlip-v0", "ppo")]
 EVALUATE_SEEDS = set(range(1000, 1020))  # evaluate.py's reporting seeds (--seed-offset 1000)
 MIN_SEEDS = 5
 
@@ -79,3 +79,25 @@ def test_shipped_model_earns_its_recorded_heldout_scores(env_id, algo):
     assert np.min(returns) == pytest.approx(got["heldout_return_worst"], rel=1e-9)
     assert fails == got["heldout_failed_seeds"]
     assert len(fails) / len(eps) == got["heldout_failure_rate"]
+
+
+# Issue 14's target: 0 failures on evaluate.py's 20 reporting seeds.  WheelSlip-v0 is checked here
+# because its earlier pure-PPO agent coasted (never stopped) on 4 of them (1005, 1008, 1010,
+# 1014); the sweep chose the shipped one on 2000-2019, so these seeds are a true hold-out.
+@pytest.mark.parametrize("env_id,algo", [("WheelSlip-v0", "ppo")])
+def test_shipped_agent_never_fails_on_evaluate_reporting_seeds(env_id, algo):
+    from vehgym import baselines
+
+    policies = {"shipped": load_agent(AGENTS_DIR / env_id / f"{algo}.zip")}
+    policies["pid"] = baselines.make("pid", env_id)  # a thesis slip law (spec §3), 0 failures
+    eps = evaluate(env_id, policies, seeds=sorted(EVALUATE_SEEDS), scenario="random")
+    agent = {e.seed: e.metrics for e in eps if e.policy == "shipped"}
+    pid = {e.seed: e.metrics for e in eps if e.policy == "pid"}
+    assert len(agent) == 20
+    failed = [s for s, m in agent.items() if m["failure"] > 0]
+    assert failed == [], f"{env_id} shipped {algo} fails on evaluate.py seeds {failed}"
+    # every episode is a stop (terminated below u_stop, not truncated at 30 s), and no more than
+    # 10 % longer than the slip controller's on the same road (measured: 0.996-1.062x)
+    for s, m in agent.items():
+        assert np.isfinite(m["stopping_distance"]), s
+        assert m["stopping_distance"] <= 1.1 * pid[s]["stopping_distance"], (s, m, pid[s])

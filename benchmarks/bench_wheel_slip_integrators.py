@@ -108,23 +108,17 @@ def kernel_cost() -> None:
 
 
 def env_cost(n: int, steps: int) -> None:
+    """A/B throughput, alternating the two integrators 3 times, best of each (on a loaded
+    machine run with ``NUMBA_NUM_THREADS=1``: the prange threads wait for each other)."""
     for model in ("quarter-car", "half-car"):
-        single, vec = {}, {}
-        for name in INTEGRATORS:
-            env = gym.make("WheelSlip-v0", model=model, scenario="random", integrator=name)
-            env.reset(seed=0)
-            env.action_space.seed(0)
-            acts = [env.action_space.sample() for _ in range(2000)]
-            best = np.inf
-            for _ in range(3):
-                t = time.perf_counter()
-                for a in acts:
-                    _, _, te, tr, _ = env.step(a)
-                    if te or tr:
-                        env.reset()
-                best = min(best, time.perf_counter() - t)
-            single[name] = len(acts) / best
-            venv = gym.make_vec(
+        single: dict[str, float] = dict.fromkeys(INTEGRATORS, 0.0)
+        vec: dict[str, float] = dict.fromkeys(INTEGRATORS, 0.0)
+        envs = {
+            name: gym.make("WheelSlip-v0", model=model, scenario="random", integrator=name)
+            for name in INTEGRATORS
+        }
+        venvs = {
+            name: gym.make_vec(
                 "WheelSlip-v0",
                 num_envs=n,
                 vectorization_mode="vector_entry_point",
@@ -132,15 +126,31 @@ def env_cost(n: int, steps: int) -> None:
                 scenario="random",
                 integrator=name,
             )
-            venv.reset(seed=0)
-            venv.action_space.seed(0)
-            A = [venv.action_space.sample() for _ in range(steps)]
-            venv.step(A[0])
-            t = time.perf_counter()
-            for a in A:
-                venv.step(a)
-            vec[name] = n * steps / (time.perf_counter() - t)
-            venv.close()
+            for name in INTEGRATORS
+        }
+        for _ in range(3):
+            for name in INTEGRATORS:
+                env = envs[name]
+                env.reset(seed=0)
+                env.action_space.seed(0)
+                acts = [env.action_space.sample() for _ in range(2000)]
+                t = time.perf_counter()
+                for a in acts:
+                    _, _, te, tr, _ = env.step(a)
+                    if te or tr:
+                        env.reset()
+                single[name] = max(single[name], len(acts) / (time.perf_counter() - t))
+                venv = venvs[name]
+                venv.reset(seed=0)
+                venv.action_space.seed(0)
+                A = [venv.action_space.sample() for _ in range(steps + 1)]
+                venv.step(A[0])
+                t = time.perf_counter()
+                for a in A[1:]:
+                    venv.step(a)
+                vec[name] = max(vec[name], n * steps / (time.perf_counter() - t))
+        for v in venvs.values():
+            v.close()
         print(
             f"  {model:11s}: single env rk4 {single['rk4']:8.0f} / etdrk4 {single['etdrk4']:8.0f}"
             f" steps/s ({single['etdrk4'] / single['rk4']:.2f}x); native N = {n}: rk4"

@@ -300,6 +300,41 @@ def test_platoon_batch_needs_one_platoon_size_and_kind():
     venv.close()
 
 
+def test_platoon_set_difficulty_reaches_every_sub_env():
+    """``set_difficulty`` (direct, ``call`` and SB3's ``env_method``) reaches the sub-envs at
+    their next reset: the batch then draws what single envs made with that difficulty draw."""
+    from vehgym.envs.platoon_scenarios import PlatoonScenario
+    from vehgym.sb3_vec import GymnasiumVecEnv
+
+    n, kw = 3, dict(scenario="random", n_vehicles=5)
+    venv = gym.make_vec(
+        "Platoon-v0", n, vectorization_mode="vector_entry_point", autoreset_mode="SameStep", **kw
+    )
+    assert venv.unwrapped.difficulty == 1.0
+    venv.unwrapped.set_difficulty(0.0)
+    assert venv.get_attr("difficulty") == (0.0,) * n
+    venv.call("set_difficulty", 0.4)
+    assert venv.unwrapped.difficulty == 0.4
+    obs, _ = venv.reset(seed=10)
+    for i, sub in enumerate(venv.unwrapped.core._envs):  # the scenario each sub-env drew
+        assert sub.scenario == PlatoonScenario.sample(np.random.default_rng(10 + i), 5, 0.4)
+    ref = []
+    for i in range(n):
+        e = gym.make("Platoon-v0", difficulty=0.4, **kw)
+        ref.append(e.reset(seed=10 + i)[0])
+    np.testing.assert_array_equal(obs, np.array(ref))
+    venv.set_attr("difficulty", [0.1, 0.2, 0.3])
+    assert venv.unwrapped.difficulty == (0.1, 0.2, 0.3)
+    with pytest.raises(ValueError, match="difficulty must be a number in"):
+        venv.call("set_difficulty", 1.5)
+    with pytest.raises(ValueError, match="not supported on the native vector env"):
+        venv.call("step", np.zeros(4))
+    sb3 = GymnasiumVecEnv(venv)
+    sb3.env_method("set_difficulty", 0.75)
+    assert sb3.get_attr("difficulty") == [0.75] * n
+    venv.close()
+
+
 @pytest.mark.parametrize("env_id", ["LateralTracking-v0", "Platoon-v0"])
 def test_train_py_cli_trains_on_the_native_vector_env(env_id, tmp_path):
     """train.py --vec-env native end to end: a few PPO updates on the batched env, saved."""

@@ -251,6 +251,38 @@ class RowEnvBatch:
         """Terminal entries exist only for the sub-envs that terminated at this step."""
         return {k: self._ended.copy() for k in self.terminal_info_keys}
 
+    #: Methods of the sub-envs' single envs that must not be called through :meth:`call`:
+    #: those envs only start episodes (their rows are copied into the batch at a reset), so
+    #: stepping or resetting them directly would leave the batch's rows behind.
+    NOT_CALLABLE = ("step", "reset", "render", "close")
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """``name(*args, **kwargs)`` on every sub-env's single env (an attribute's value if it
+        is not callable), as ``SyncVectorEnv.call``; what it changes takes effect at each
+        sub-env's next reset (e.g. Platoon-v0's ``set_difficulty``)."""
+        if name in self.NOT_CALLABLE:
+            raise ValueError(
+                f"{self.env_id} (vector): call({name!r}) is not supported on the native vector "
+                f"env; use the vector env's own {name}()"
+            )
+        out = []
+        for env in self._envs:
+            f = getattr(env, name)
+            out.append(f(*args, **kwargs) if callable(f) else f)
+        return tuple(out)
+
+    def set_attr(self, name: str, values: Any) -> None:
+        """Set attribute ``name`` of every sub-env's single env (a list/tuple: one value each),
+        as ``SyncVectorEnv.set_attr``."""
+        if not isinstance(values, (list, tuple)):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(
+                f"{self.env_id} (vector): {len(values)} values for {self.num_envs} sub-envs"
+            )
+        for env, v in zip(self._envs, values, strict=True):
+            setattr(env, name, v)
+
 
 class BatchedVectorEnv(VectorEnv):
     """A Gymnasium ``VectorEnv`` over a :class:`BatchCore` (see the module docstring)."""
@@ -395,6 +427,21 @@ class BatchedVectorEnv(VectorEnv):
             info = self._info_dict(to_reset if to_reset is not None and to_reset.size else None)
         self._autoreset = done if mode != AutoresetMode.SAME_STEP else np.zeros(n, dtype=bool)
         return self.core.observations(), reward, terminated, truncated, info
+
+    # Sub-env attributes and methods (Gymnasium's VectorEnv API, as SyncVectorEnv): forwarded
+    # to the cores' single envs, which start every episode.
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        if not hasattr(self.core, "call"):
+            raise AttributeError(f"{self.core.env_id} (vector): the core has no sub-env calls")
+        return self.core.call(name, *args, **kwargs)
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        return self.call(name)
+
+    def set_attr(self, name: str, values: Any) -> None:
+        if not hasattr(self.core, "set_attr"):
+            raise AttributeError(f"{self.core.env_id} (vector): the core has no sub-env attributes")
+        self.core.set_attr(name, values)
 
     def close_extras(self, **kwargs: Any) -> None:
         pass

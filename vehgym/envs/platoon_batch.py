@@ -71,3 +71,15 @@ class PlatoonVectorEnv(BatchedVectorEnv):
         **env_kwargs: Any,
     ) -> None:
         super().__init__(PlatoonBatch(num_envs, **env_kwargs), autoreset_mode, render_mode)
+
+    def set_difficulty(self, difficulty: float) -> None:
+        """Curriculum scale d in [0, 1] of the ``"random"`` family for every sub-env, used from
+        each sub-env's next reset (:meth:`~vehgym.envs.platoon.PlatoonEnv.set_difficulty`,
+        checked there; train.py's ``curriculum`` and SB3's ``env_method`` call this)."""
+        self.call("set_difficulty", difficulty)
+
+    @property
+    def difficulty(self) -> float | tuple[float, ...]:
+        """The sub-envs' curriculum scale (one float when they agree, else one per sub-env)."""
+        values = self.get_attr("difficulty")
+        return values[0] if len(set(values)) == 1 else values

@@ -162,11 +162,22 @@ def check_bounds(owner: str, obj: Any, bounds: Mapping[str, Bound]) -> None:
     Call it from a frozen dataclass's ``__post_init__`` (``owner`` = the class name), so a
     scenario or a parameter set can never exist with an out-of-range value.
     """
+    mapping = isinstance(obj, Mapping)
     for name, b in bounds.items():
+        v = obj[name] if mapping else getattr(obj, name)
+        # Fast path (hot in every reset's scenario draw): a finite Python float inside the range
+        # is what check_number accepts unchanged; anything else takes the full check.
+        if (
+            type(v) is float
+            and math.isfinite(v)
+            and (b.low is None or (v > b.low if b.low_open else v >= b.low))
+            and (b.high is None or (v < b.high if b.high_open else v <= b.high))
+        ):
+            continue
         check_number(
             owner,
             name,
-            obj[name] if isinstance(obj, Mapping) else getattr(obj, name),
+            v,
             b.low,
             b.high,
             unit=b.unit,

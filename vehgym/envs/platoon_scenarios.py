@@ -264,7 +264,8 @@ class PlatoonScenario:
         """(x_L, v_L, a_L) of the leader at time(s) ``t``, exact; x_L(0) = leader_x0."""
         T, X, V, A = self._cached_knots()
         t = np.asarray(t, dtype=float)
-        k = np.clip(np.searchsorted(T, t + 1e-12, side="right") - 1, 0, T.size - 1)
+        # np.minimum/np.maximum: np.clip's result without its per-call overhead (resets)
+        k = np.minimum(np.maximum(np.searchsorted(T, t + 1e-12, side="right") - 1, 0), T.size - 1)
         d = t - T[k]
         x = X[k] + V[k] * d + 0.5 * A[k] * d * d
         v = V[k] + A[k] * d

@@ -109,7 +109,7 @@ class TruckScenario:
         if ramp <= 0.0:
             # The tolerance keeps k * dt == onset on the "after" side despite rounding.
             return (t >= onset - 1e-9).astype(float)
-        s = np.clip((t - onset) / ramp, 0.0, 1.0)
+        s = np.minimum(np.maximum((t - onset) / ramp, 0.0), 1.0)  # np.clip, without its overhead
         return 0.5 - 0.5 * np.cos(np.pi * s)
 
     def y_ref(self, t) -> np.ndarray:

@@ -30,6 +30,18 @@ def _p(default: float, doc: str):
     return field(default=default, metadata={"doc": doc})
 
 
+_FIELD_NAMES_CACHE: dict[type, tuple[str, ...]] = {}
+
+
+def _field_names(cls: type) -> tuple[str, ...]:
+    """Field names of dataclass ``cls`` in order (cached: ``dataclasses.fields`` showed in the
+    profile of every reset, which rebuilds the parameters)."""
+    names = _FIELD_NAMES_CACHE.get(cls)
+    if names is None:
+        names = _FIELD_NAMES_CACHE[cls] = tuple(f.name for f in fields(cls))
+    return names
+
+
 @dataclass(frozen=True)
 class PlatoonVehicleParams:
     """One vehicle's parameters (SI units).  Immutable; use :meth:`replace` for variants."""
@@ -101,12 +113,11 @@ class PlatoonVehicleParams:
     )
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
+        d = self.__dict__
+        for name in _field_names(type(self)):  # cached: fields() showed in the reset profile
+            v = d[name]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(
-                    f"PlatoonVehicleParams.{f.name} must be a finite number, got {v!r}"
-                )
+                raise ValueError(f"PlatoonVehicleParams.{name} must be a finite number, got {v!r}")
         positive = (
             "M I_z l_f l_r h_g C_f C_r mu g tau u_max jerk_max delta_max length width L_c v_min"
         )
@@ -167,7 +178,8 @@ class PlatoonVehicleParams:
 
     def to_array(self) -> np.ndarray:
         """Packed float64 vector for the compiled kernel (order: :data:`PACKED_ORDER`)."""
-        return np.array([float(getattr(self, n)) for n in PACKED_ORDER], dtype=np.float64)
+        d = self.__dict__
+        return np.array([float(d[n]) for n in PACKED_ORDER], dtype=np.float64)
 
     @classmethod
     def describe(cls) -> dict[str, str]:

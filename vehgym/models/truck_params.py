@@ -28,6 +28,18 @@ def _p(default: float, doc: str):
     return field(default=default, metadata={"doc": doc})
 
 
+_FIELD_NAMES_CACHE: dict[type, tuple[str, ...]] = {}
+
+
+def _field_names(cls: type) -> tuple[str, ...]:
+    """Field names of dataclass ``cls`` in order (cached: ``dataclasses.fields`` showed in the
+    profile of every reset, which rebuilds the parameters)."""
+    names = _FIELD_NAMES_CACHE.get(cls)
+    if names is None:
+        names = _FIELD_NAMES_CACHE[cls] = tuple(f.name for f in fields(cls))
+    return names
+
+
 @dataclass(frozen=True)
 class TruckParams:
     """Truck parameters (SI units).  Immutable; use :meth:`replace` to derive variants."""
@@ -112,10 +124,11 @@ class TruckParams:
             "brake_omega_eps g v_min"
         ).split()
         nonneg = "m_uf m_ur h_u b_w speed_hold_gain rho_air C_side A_side".split()
-        for f in fields(self):
-            v = getattr(self, f.name)
+        d = self.__dict__
+        for name in _field_names(type(self)):  # cached: fields() showed in the reset profile
+            v = d[name]
             if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"TruckParams.{f.name} must be a finite number, got {v!r}")
+                raise ValueError(f"TruckParams.{name} must be a finite number, got {v!r}")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"TruckParams.{name} must be > 0, got {getattr(self, name)}")
@@ -187,7 +200,7 @@ class TruckParams:
 
     def replace(self, **changes: float) -> TruckParams:
         """A copy with ``changes`` applied (validated); unknown names raise ``ValueError``."""
-        unknown = set(changes) - {f.name for f in fields(self)}
+        unknown = set(changes) - set(_field_names(type(self)))
         if unknown:
             raise ValueError(
                 f"unknown truck parameter(s) {sorted(unknown)}; valid: {sorted(PARAM_INDEX)}"
@@ -196,7 +209,8 @@ class TruckParams:
 
     def to_array(self) -> np.ndarray:
         """Packed float64 vector for the compiled kernels (order: :data:`PACKED_ORDER`)."""
-        vals = [float(getattr(self, f.name)) for f in fields(self)]
+        d = self.__dict__
+        vals = [float(d[name]) for name in _field_names(type(self))]
         vals += [
             self.B_y_front,
             self.B_y_rear,

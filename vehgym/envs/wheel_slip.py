@@ -149,7 +149,10 @@ thesis's λ_d = 0.1 lies far below the peak (0.40): holding it stops longer than
 
 ## Version history
 
-* v0: first release (quarter car and half car).
+* v0: first release (quarter car and half car).  Integration default changed from 20 RK4
+  sub-steps to ``integrator="etdrk4"`` (issue 11): trajectories differ from the RK4 ones by at
+  most the integration error of either (<= 1.1e-3 of a state's range on the Radau cases, mostly
+  < 3e-5); ``integrator="rk4"`` reproduces the earlier plant bit for bit.
 """
 
 from __future__ import annotations

@@ -39,6 +39,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from vehgym.models._provenance import documented as _p
+
 __all__ = [
     "BurckhardtParams",
     "DRY_ASPHALT",
@@ -55,11 +57,6 @@ __all__ = [
     "peak_mu",
     "locked_mu",
 ]
-
-
-def _p(default: float, doc: str):
-    """A parameter field carrying its provenance as metadata."""
-    return field(default=default, metadata={"doc": doc})
 
 
 @dataclass(frozen=True)

@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field, fields
-from typing import Any
+from dataclasses import dataclass, fields
 
 import numpy as np
+
+from vehgym.models._provenance import documented as _p
 
 __all__ = [
     "LateralParams",
@@ -43,11 +44,6 @@ PAPER_SPEED = 75.0 / 3.6  # m/s, spec §2.4, §4
 PAPER_DT = 0.025  # s, ZOH sample time, spec §2.4
 #: The paper's printed curvature bound; inconsistent if read in 1/m (spec READ FIRST #3, §7 A1).
 PAPER_GAMMA_MAX_LITERAL = 0.0263
-
-
-def _p(default: float, doc: str) -> Any:
-    """A parameter field carrying its provenance as metadata."""
-    return field(default=default, metadata={"doc": doc})
 
 
 @dataclass(frozen=True)

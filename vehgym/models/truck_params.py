@@ -16,28 +16,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 
+from vehgym.models._provenance import documented as _p
+from vehgym.models._provenance import field_names as _field_names
+
 __all__ = ["TruckParams", "PARAM_INDEX", "N_PARAMS"]
-
-
-def _p(default: float, doc: str):
-    """A parameter field carrying its provenance as metadata."""
-    return field(default=default, metadata={"doc": doc})
-
-
-_FIELD_NAMES_CACHE: dict[type, tuple[str, ...]] = {}
-
-
-def _field_names(cls: type) -> tuple[str, ...]:
-    """Field names of dataclass ``cls`` in order (cached: ``dataclasses.fields`` showed in the
-    profile of every reset, which rebuilds the parameters)."""
-    names = _FIELD_NAMES_CACHE.get(cls)
-    if names is None:
-        names = _FIELD_NAMES_CACHE[cls] = tuple(f.name for f in fields(cls))
-    return names
 
 
 @dataclass(frozen=True)

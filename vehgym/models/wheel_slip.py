@@ -85,7 +85,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from functools import lru_cache
 from typing import Any
 
@@ -93,6 +93,7 @@ import numba
 import numpy as np
 
 from vehgym.models import burckhardt as _bk
+from vehgym.models._provenance import documented as _p
 from vehgym.models.burckhardt import DRY_ASPHALT, BurckhardtParams, mu_signed
 
 __all__ = [
@@ -144,11 +145,6 @@ DEFAULT_DT_CONTROL = 0.01
 #: RK4 substeps per control period (0.5 ms at 10 ms), chosen from the Radau comparison and the
 #: stability bound in the module docstring.
 DEFAULT_N_SUBSTEPS = 20
-
-
-def _p(default, doc: str):
-    """A parameter field carrying its provenance as metadata."""
-    return field(default=default, metadata={"doc": doc})
 
 
 def _check_number(

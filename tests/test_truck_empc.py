@@ -324,3 +324,13 @@ def test_hot_start_from_the_optimal_active_set_needs_one_pivot(holed):
         assert np.max(np.abs(z2 - z)) <= 1e-12
         checked += 1
     assert checked >= 5
+
+
+def test_a_law_without_regions_answers_by_the_qp_alone(holed):
+    """No stored region at all: every answer is the hot-started QP's, exact, counted outside."""
+    law0, thetas = holed
+    empty = ExplicitLaw(law0.qp, [], n_out=3).fresh()
+    for th in thetas[::40]:
+        du, j, source = empty.solve(th)
+        assert j == -1 and source == ExplicitLaw.QP_OUTSIDE
+        assert np.max(np.abs(du - _exact(law0.qp, th)[:3])) <= 1e-9

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ._law_qp import HotStartQP
-from ._point_location import LAW_ARRAYS, locate_bounded, locate_scan
+from ._point_location import LAW_ARRAYS, b_vector, locate_bounded, locate_scan
 from .linear_mpc import BIG_BOUND
 
 __all__ = ["AffineQP", "ExplicitLaw", "affine_qp", "active_set_of"]
@@ -570,9 +570,10 @@ class ExplicitLaw:
         region tests; -1 means θ is in none of them (the caller solves the QP and
         :meth:`anchor` s).  ``method = "scan"``: every region (unbounded; for analysis).
         """
-        if self.n_regions == 0:
-            return -1
         theta = np.ascontiguousarray(theta, dtype=np.float64)
+        if self.n_regions == 0:
+            b_vector(theta, self._Wcols, self._Wc, self._w0, self._b)  # solve() reads b(θ)
+            return -1
         if self.method == "scan":
             return self.locate_scan(theta)
         anchored = self._last >= 0 and self._theta_last is not None
@@ -666,7 +667,7 @@ class ExplicitLaw:
             qp = self.qp
             self._hot = HotStartQP(qp.H, qp.F, qp.f0, qp.G)
         warm = None  # the previous QP's working set
-        if not self._qp_last:
+        if not self._qp_last and self.n_regions:
             # the region the walk reached, else the last located, else the most visited one
             src = self._reached if self._reached >= 0 else max(self._hint, 0)
             ptr = self.arrays["act_ptr"]

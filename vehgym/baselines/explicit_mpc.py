@@ -187,6 +187,8 @@ def _csr(rows: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
     return start, idx
 
 
+_NO_EXTRA = np.zeros(0, dtype=np.int64)  # no extra candidates (shared, never written)
+
 #: The per-region arrays (what the on-disk cache of a law holds), see _point_location: the
 #: factored regions (linear algebra), then the region graph and candidate lists (set operations).
 REGION_ARRAYS = ("Z", "z0", "act_ptr", "act_idx", "Lam", "lam0", "dsc", "psc", "kept")
@@ -375,12 +377,13 @@ class ExplicitLaw:
         self._reached = -1
         self._qp_last = False  # the last answer was the QP's (its working set is the warm start)
         self._hot: HotStartQP | None = None
-        self._extra = np.zeros(0, dtype=np.int64)
+        self._extra = _NO_EXTRA
         self._theta_last: np.ndarray | None = None
         self.walk_steps: list[int] = []
         self.walk_misses = 0
-        # answers per stage: walk, candidate list, top list, not found
-        self.stage_counts = np.zeros(4, dtype=np.int64)
+        # answers per stage: walk, candidate list, top list, not found (a list: cheaper to
+        # increment every solve than a numpy array)
+        self.stage_counts = [0, 0, 0, 0]
 
     # ------------------------------------------------------------------ construction
     def _regions(self, active_sets: list[tuple[int, ...]], order: np.ndarray) -> dict:
@@ -536,13 +539,13 @@ class ExplicitLaw:
             self._theta_last = np.array(theta, dtype=np.float64)
             self._b_last[:] = self.qp.W @ self._theta_last + self.qp.w0
             self._hint = j
-            self._extra = np.zeros(0, dtype=np.int64)
+            self._extra = _NO_EXTRA
         else:
             # θ is in no stored region; the next parameters likely re-enter one next to this
             # active set: the stored sets one constraint away become extra candidates
             self._theta_last = None
             if self.max_list_tests <= 0:
-                self._extra = self._extra[:0]  # no list tests: the next miss goes to the QP
+                self._extra = _NO_EXTRA  # no list tests: the next miss goes to the QP
                 return j
             near = [self.index.get(act[:k] + act[k + 1 :], -1) for k in range(len(act))]
             near += self._supersets.get(act, [])
@@ -570,7 +573,10 @@ class ExplicitLaw:
         region tests; -1 means θ is in none of them (the caller solves the QP and
         :meth:`anchor` s).  ``method = "scan"``: every region (unbounded; for analysis).
         """
-        theta = np.ascontiguousarray(theta, dtype=np.float64)
+        return self._locate(np.ascontiguousarray(theta, dtype=np.float64))
+
+    def _locate(self, theta: np.ndarray) -> int:
+        """:meth:`locate` of a contiguous float64 θ; always leaves b(θ) in ``_b``."""
         if self.n_regions == 0:
             b_vector(theta, self._Wcols, self._Wc, self._w0, self._b)  # solve() reads b(θ)
             return -1
@@ -594,20 +600,22 @@ class ExplicitLaw:
             self._bprobe,
             *self._law_arrays,
         )
+        # (the kernel returns Python ints; the bookkeeping stays minimal: it runs every solve)
         self.stage_counts[stage] += 1
-        self._reached = int(reached)
+        self._reached = reached
         if anchored:
-            self.walk_steps.append(int(steps))
-            if stage != 0:
+            self.walk_steps.append(steps)
+            if stage:
                 self.walk_misses += 1
         if j >= 0:
-            self._last = self._hint = int(j)
-            self._extra = self._extra[:0]
+            self._last = self._hint = j
+            if self._extra.size:
+                self._extra = _NO_EXTRA
             self._theta_last = theta.copy()
             self._b_last, self._b = self._b, self._b_last  # b(θ) becomes the next walk's b0
         else:
             self._last, self._theta_last = -1, None
-        return int(j)
+        return j
 
     def locate_scan(self, theta: np.ndarray) -> int:
         """Exhaustive location (every region, most visited first): unbounded, for analysis.
@@ -657,7 +665,7 @@ class ExplicitLaw:
         starts there), :attr:`QP_OUTSIDE` if θ lies in no stored region, :attr:`QP_FAILED`
         (None) if DAQP fails (the caller answers otherwise)."""
         theta = np.ascontiguousarray(theta, dtype=np.float64)
-        j = self.locate(theta)
+        j = self._locate(theta)
         k = self.n_out
         if j >= 0:
             self._qp_last = False
@@ -688,7 +696,7 @@ class ExplicitLaw:
             j = self.index.get(act, -1)
         if j >= 0:
             self._last = self._hint = j
-            self._extra = self._extra[:0]
+            self._extra = _NO_EXTRA
             self._theta_last = theta.copy()
             self._b_last, self._b = self._b, self._b_last
         else:

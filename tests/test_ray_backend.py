@@ -53,6 +53,9 @@ train_script = _load("vehgym_train_script_ray", "train.py")
 
 # WheelSlip-v0 reference controllers: ~0.1 s an episode
 ENV = "WheelSlip-v0"
+# agents/WheelSlip-v0/ppo.yml clones `mpc` on 50 000 steps first (~1 min); these tests check the
+# sweep machinery, so they clone the cheap `pid` on 256 steps
+QUICK_PRETRAIN = "pretrain=dict(controller='pid', steps=256, epochs=1)"
 POLICIES = ["pid", "onoff-abs"]
 SEEDS = [1000, 1001, 1002]
 
@@ -199,7 +202,7 @@ def test_two_trial_tune_run_writes_checkpoints_table_and_ships_the_winner(local_
     argv += ["--timesteps", "512", "--n-envs", "1", "--checkpoint-freq", "256"]
     argv += ["--eval-freq", "0", "--heldout-seeds", "2000-2001", "--no-progress"]
     argv += ["--run-dir", str(runs), "--out", str(out)]
-    argv += ["--hyperparams", "n_steps=128", "batch_size=64", "n_epochs=1"]
+    argv += ["--hyperparams", "n_steps=128", "batch_size=64", "n_epochs=1", QUICK_PRETRAIN]
     assert train_script.main(argv) == 0
     (sweep_dir,) = (runs / ENV).glob("ppo_sweep_*")
     table = json.loads((sweep_dir / "sweep.json").read_text())
@@ -237,7 +240,7 @@ def test_train_resumes_a_checkpoint_to_the_same_total_steps(tmp_path):
     """The hook a restored Tune trial uses: train(resume=folder) continues the saved model."""
     base = ["--env", ENV, "--algo", "ppo", "--n-envs", "1", "--eval-freq", "0"]
     base += ["--checkpoint-freq", "0", "--no-progress", "--hyperparams", "n_steps=128"]
-    base += ["batch_size=64", "n_epochs=1", "--run-dir", str(tmp_path / "runs")]
+    base += ["batch_size=64", "n_epochs=1", QUICK_PRETRAIN, "--run-dir", str(tmp_path / "runs")]
     first = [*base, "--timesteps", "128", "--out", str(tmp_path / "a")]
     model, _ = train_script.train(train_script.parse_args(first), first)
     assert model.num_timesteps == 128
@@ -356,7 +359,7 @@ tr = load("tr", "train.py")
 assert tr.main(["--env", "WheelSlip-v0", "--algo", "ppo", "--timesteps", "64", "--n-envs", "1",
                 "--eval-freq", "0", "--checkpoint-freq", "0", "--no-progress",
                 "--run-dir", {str(tmp_path / "runs")!r}, "--hyperparams", "n_steps=64",
-                "batch_size=64", "n_epochs=1"]) == 0
+                "batch_size=64", "n_epochs=1", {QUICK_PRETRAIN!r}]) == 0
 print("LOADED", sorted(m for m in sys.modules if m.split(".")[0] in ("ray", "optuna")))
 """
     p = subprocess.run(

@@ -60,6 +60,8 @@ def _short_run(
         "--hyperparams",
         *SHORT[algo],
     ]
+    if (env_id, algo) == ("WheelSlip-v0", "ppo"):  # its config clones `mpc` on 50k steps first
+        argv.append("pretrain=dict(controller='pid', steps=256, epochs=1)")
     model, record = train_script.train(train_script.parse_args(argv), argv)
     return model, record, out / env_id, runs
 

@@ -160,9 +160,9 @@ class RowEnvBatch:
 
     The single env must keep its state in a one-row table ``env._rows`` (a :class:`RowTable`),
     so that ``env.reset()`` followed by ``copy_row`` starts a sub-env exactly as that single env
-    starts.  Subclasses set ``env_id`` and implement :meth:`_make_env`, :meth:`_make_rows` and
-    :meth:`_kernel`; they may set ``terminal_info_keys`` (entries a
-    sub-env reports only at the step that terminates it) and override :meth:`_info_keys`.
+    starts.  Subclasses set ``env_id`` and ``env_cls`` and implement :meth:`_make_rows`,
+    :meth:`_info_keys` and :meth:`_kernel`; they may set ``terminal_info_keys`` (entries a
+    sub-env reports only at the step that terminates it) and extend :meth:`_make_env`.
 
     ``max_episode_steps`` (``gym.make_vec`` passes the registered one) truncates each sub-env
     after that many steps, as ``gym.make``'s ``TimeLimit`` does for the single env (also at a
@@ -170,6 +170,8 @@ class RowEnvBatch:
     """
 
     env_id: str = ""
+    #: the single env class; each sub-env is one, and its ``_step_cfg`` is the kernel's config
+    env_cls: type = type(None)
     #: info entries reported only at the step that terminates a sub-env
     terminal_info_keys: tuple[str, ...] = ()
 
@@ -195,15 +197,19 @@ class RowEnvBatch:
 
     # ------------------------------------------------------------------ env-specific
     def _make_env(self, **env_kwargs: Any) -> Any:
-        """A single env (validates ``env_kwargs``; its ``_rows`` is a one-row table)."""
-        raise NotImplementedError
+        """A single env (validates ``env_kwargs``; its ``_rows`` is a one-row table); its
+        ``_step_cfg`` becomes the batch's kernel config ``_cfg`` (all sub-envs share the
+        kwargs, so any one's config serves)."""
+        env = self.env_cls(**env_kwargs)
+        self._cfg = env._step_cfg
+        return env
 
     def _make_rows(self, env: Any, n: int) -> Any:
         """An ``n``-row table of the kind ``env._rows`` is."""
         raise NotImplementedError
 
     def _info_keys(self, env: Any) -> tuple[str, ...]:
-        """The kernel's info columns, in order (default: the env module's ``INFO_KEYS``)."""
+        """The kernel's info columns, in order."""
         raise NotImplementedError
 
     def _kernel(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -30,11 +30,7 @@ class LateralTrackingBatch(RowEnvBatch):
     sub-envs)."""
 
     env_id = ENV_ID
-
-    def _make_env(self, **env_kwargs: Any) -> LateralTrackingEnv:
-        env = LateralTrackingEnv(**env_kwargs)
-        self._cfg = env._step_cfg
-        return env
+    env_cls = LateralTrackingEnv
 
     def _make_rows(self, env: LateralTrackingEnv, n: int) -> LateralRows:
         return LateralRows.zeros(n)

@@ -41,11 +41,7 @@ class PlatoonBatch(RowEnvBatch):
     same size and scenario kind; see the module docstring)."""
 
     env_id = ENV_ID
-
-    def _make_env(self, **env_kwargs: Any) -> PlatoonEnv:
-        env = PlatoonEnv(**env_kwargs)
-        self._cfg = env._step_cfg
-        return env
+    env_cls = PlatoonEnv
 
     def _make_rows(self, env: PlatoonEnv, n: int) -> PlatoonRows:
         self.n_vehicles = env.n_vehicles

@@ -29,11 +29,7 @@ class TruckRolloverBatch(RowEnvBatch):
     """:class:`~vehgym.envs._batch.BatchCore` of ``TruckRollover-v0`` (``num_envs`` sub-envs)."""
 
     env_id = ENV_ID
-
-    def _make_env(self, **env_kwargs: Any) -> TruckRolloverEnv:
-        env = TruckRolloverEnv(**env_kwargs)
-        self._cfg = env._step_cfg
-        return env
+    env_cls = TruckRolloverEnv
 
     def _make_rows(self, env: TruckRolloverEnv, n: int) -> TruckRows:
         return TruckRows.zeros(n)

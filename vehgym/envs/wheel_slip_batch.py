@@ -33,10 +33,10 @@ class WheelSlipBatch(RowEnvBatch):
 
     env_id = ENV_ID
     terminal_info_keys = TERMINAL_KEYS
+    env_cls = WheelSlipEnv
 
     def _make_env(self, **env_kwargs: Any) -> WheelSlipEnv:
-        env = WheelSlipEnv(**env_kwargs)
-        self._cfg = env._step_cfg
+        env = super()._make_env(**env_kwargs)
         self._noise = float(getattr(env, "accel_noise", 0.0))
         return env
 

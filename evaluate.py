@@ -30,6 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
+# The named scenarios (paper set at seed 0, then the extras such as TruckRollover-v0's "dbc")
+# live in vehgym.named_scenarios: a training sweep scores its trials on the same set.
+from vehgym.named_scenarios import PAPER_SCENARIOS, acts_on
+from vehgym.named_scenarios import extra_scenarios as _extra_scenarios
+
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
     import vehgym
@@ -238,22 +243,6 @@ def _add_filtered(policies: dict[str, object], env_id: str, args: argparse.Names
         )
 
 
-# Scenarios evaluated at seed 0 per env: (table label, scenario, env kwargs); default "paper".
-PAPER_SCENARIOS: dict[str, tuple[tuple[str, str, dict], ...]] = {
-    # textbook Example 19.2 (tau 0.1 and 0.5), the time-gap policy, hard braking with N = 10
-    "Platoon-v0": (
-        ("string", "string", {}),
-        ("string-tau0.5", "string", {"tau": 0.5}),
-        ("string-timegap", "string-timegap", {}),
-        ("brake", "brake", {}),
-        ("brake-timegap", "brake-timegap", {}),
-        ("brake-n6", "brake", {"n_vehicles": 6}),  # the shipped agent's size (N = 6)
-        # the formation paper's §6 (flocking controllers; formation figures below)
-        ("formation", "formation", {}),
-    ),
-}
-
-
 def _usable_policies(env_id: str, policies: dict, scenario: str, kw: dict) -> dict:
     """The policies that can act on ``scenario``: a controller's ``scenario_kinds`` must hold the
     scenario's kind, a learned policy's observation and action spaces must match the env's
@@ -269,20 +258,10 @@ def _usable_policies(env_id: str, policies: dict, scenario: str, kw: dict) -> di
     with single_threaded():
         env = gym.make(env_id, scenario=scenario, **kw)
         env.reset(seed=0)
-        kind = getattr(getattr(env.unwrapped, "scenario", None), "kind", None)
         for name, p in policies.items():
             policy = p() if callable(p) and not hasattr(p, "predict") else p
-            kinds = getattr(policy, "scenario_kinds", None)
-            if kinds is not None and kind is not None and kind not in kinds:
-                continue
-            model = getattr(policy, "model", None)
-            obs_space = getattr(model, "observation_space", None)
-            act_space = getattr(model, "action_space", None)
-            if obs_space is not None and obs_space.shape != env.observation_space.shape:
-                continue
-            if act_space is not None and act_space.shape != env.action_space.shape:
-                continue
-            out[name] = policy
+            if acts_on(policy, env):
+                out[name] = policy
         env.close()
     return out
 
@@ -426,19 +405,6 @@ def plot_paper(env_id: str, episodes, path: Path, title: str = "paper scenario")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-# Extra deterministic scenarios per env, run after "paper" (seed 0): name -> (env kwargs,
-# {policy left out: why}).  TruckRollover-v0 "dbc": the paper manoeuvre at μ = 0.35, where the
-# differential braking engages (README "Differential braking").
-def _extra_scenarios(env_id: str) -> dict[str, tuple[dict, dict[str, str]]]:
-    if env_id == "TruckRollover-v0":
-        from vehgym.envs.truck_scenarios import SCENARIO_ENV_KWARGS
-
-        why = "explicit laws are stored for the nominal mu = 1 only"
-        skip = {"empc": why, "empc-paper": why}
-        return {"dbc": (SCENARIO_ENV_KWARGS["dbc"], skip)}
-    return {}
 
 
 def _episode_tasks(

@@ -339,8 +339,10 @@ def pretrain_from_controller(
     executed action is its action plus N(0, ``noise``²) per entry, clipped to the box (DART:
     the data then covers the states a slightly wrong policy reaches), the label its clean
     action.  The observations update ``venv``'s VecNormalize statistics (when it normalizes),
-    then the policy's mean action is fitted to the labels (MSE, Adam, ``epochs`` passes of
-    batches of 256).  Returns the final MSE and the data size."""
+    then the policy's deterministic action is fitted to the labels (MSE, Adam, ``epochs``
+    passes of batches of 256): the Gaussian's mean for PPO/A2C, the actor's output for the
+    off-policy algorithms (SAC: tanh of the mean, TD3/DDPG: the tanh actor, whose target
+    network is then set to the fitted actor).  Returns the final MSE and the data size."""
     import gymnasium as gym
     import numpy as np
     import torch
@@ -371,6 +373,12 @@ def pretrain_from_controller(
         venv.obs_rms.update(X.astype(np.float64))
         X = venv.normalize_obs(X)
     policy = model.policy
+
+    def act(obs: Any) -> Any:
+        if hasattr(policy, "get_distribution"):  # ActorCriticPolicy (PPO, A2C)
+            return policy.get_distribution(obs).distribution.mean
+        return policy._predict(obs, deterministic=True)  # SAC / TD3 / DDPG actor, in [-1, 1]
+
     opt = torch.optim.Adam(policy.parameters(), lr=cfg["lr"])
     Xt, Yt = torch.as_tensor(X), torch.as_tensor(Y)
     gen = torch.Generator().manual_seed(seed)
@@ -380,14 +388,15 @@ def pretrain_from_controller(
         perm = torch.randperm(len(Xt), generator=gen)
         for i in range(0, len(Xt), 256):
             idx = perm[i : i + 256]
-            mean = policy.get_distribution(Xt[idx]).distribution.mean
-            loss = torch.mean((mean - Yt[idx]) ** 2)
+            loss = torch.mean((act(Xt[idx]) - Yt[idx]) ** 2)
             opt.zero_grad()
             loss.backward()
             opt.step()
     policy.set_training_mode(False)
+    if hasattr(policy, "actor_target"):  # TD3 / DDPG: the critic's targets use the clone too
+        policy.actor_target.load_state_dict(policy.actor.state_dict())
     with torch.no_grad():
-        mse = float(torch.mean((policy.get_distribution(Xt).distribution.mean - Yt) ** 2))
+        mse = float(torch.mean((act(Xt) - Yt) ** 2))
     print(
         f"train.py: pretrain: imitated {cfg['controller']!r} on {len(X)} steps ({k} episodes), MSE {mse:.2e}"
     )
@@ -976,7 +985,8 @@ def _add_sweep_arguments(p: argparse.ArgumentParser) -> None:
         "sweeps (--backend ray; the ray extra)",
         "One Tune trial per seed (and per sampled configuration with --search), each trained "
         "by the same train() as a serial run, checkpointed, and scored on held-out seeds "
-        "(--heldout-seeds, never evaluate.py's 1000-1019); the winner has the lowest held-out "
+        "(--heldout-seeds, never evaluate.py's 1000-1019) and on evaluate.py's named scenarios "
+        "(seed 0); the winner fails the fewest named scenarios, then has the lowest held-out "
         "failure rate, then the highest mean return.  Results: <run-dir>/<EnvId>/"
         "<algo>_sweep_<date>/ (sweep.json, sweep.csv, winner/); --ship or --out also write "
         "the winner there, with the sweep table in <algo>.json.",

@@ -31,10 +31,12 @@ pytest.importorskip("stable_baselines3")
 from vehgym import ray_backend  # noqa: E402
 from vehgym.episodes import TIMING_METRICS, EpisodeTask, run_episode, run_serial, tasks_for  # noqa: E402
 from vehgym.tune_sweep import (  # noqa: E402
+    SELECTION,
     SweepError,
     _yaml_value,
     load_search_space,
     parse_seeds,
+    score_of,
     select_winner,
 )
 
@@ -212,6 +214,10 @@ def test_two_trial_tune_run_writes_checkpoints_table_and_ships_the_winner(local_
         assert t["stage"] == "final" and t["error"] is None and t["timesteps"] == 512
         assert 0.0 <= t["heldout_failure_rate"] <= 1.0
         assert t["heldout_return_worst"] <= t["heldout_return_mean"]
+        # scored on evaluate.py's named scenarios of the env (WheelSlip-v0: paper, seed 0)
+        assert list(t["named"]) == ["paper"] and set(t["named"]["paper"]) == {"return", "failure"}
+        assert t["named_failures"] == len(t["named_failed"]) == (t["named"]["paper"]["failure"] > 0)
+        assert t["score"] == pytest.approx(score_of(t))
         # checkpoints at 256 and 512 steps while training, then the scored final one
         ckpts = sorted(Path(t["checkpoint"]).parent.glob("checkpoint_*"))
         assert len(ckpts) == 3
@@ -221,11 +227,14 @@ def test_two_trial_tune_run_writes_checkpoints_table_and_ships_the_winner(local_
     assert table["summary"]["median"]["heldout_return_mean"] == pytest.approx(np.median(means))
     assert table["summary"]["worst"]["heldout_return_mean"] == min(means)
     assert table["winner"] == select_winner(trials)["trial_id"]
+    assert table["selection"] == SELECTION
     with open(sweep_dir / "sweep.csv") as f:
         assert len(list(csv.DictReader(f))) == 2
     shipped = json.loads((out / ENV / "ppo.json").read_text())
     assert "--backend ray" in shipped["command"] and shipped["seeds"] == [0, 1]
     assert len(shipped["sweep"]["trials"]) == 2 and shipped["machine"]["threads"] == 1
+    win = next(t for t in trials if t["trial_id"] == table["winner"])
+    assert shipped["named_eval"]["named"] == win["named"]
     assert shipped["trial_command"].startswith("python train.py --env WheelSlip-v0")
     assert (out / ENV / "ppo.zip").read_bytes() == (sweep_dir / "winner" / "ppo.zip").read_bytes()
     # --resume on the finished experiment: nothing is trained again, the same table comes back

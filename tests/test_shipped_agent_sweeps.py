@@ -19,10 +19,16 @@ pytest.importorskip("stable_baselines3")
 
 from vehgym.agents import AGENTS_DIR, load_agent  # noqa: E402
 from vehgym.evaluation import evaluate  # noqa: E402
+from vehgym.named_scenarios import named_scenarios  # noqa: E402
 
 # (env id, algo) of every agent shipped from a seed sweep; README "Shipped agents: distribution
 # over seeds" has their tables.
-SWEPT = [("LateralTracking-v0", "ppo"), ("WheelSlip-v0", "ppo"), ("Platoon-v0", "ppo")]
+SWEPT = [
+    ("LateralTracking-v0", "ppo"),
+    ("WheelSlip-v0", "ppo"),
+    ("Platoon-v0", "ppo"),
+    ("TruckRollover-v0", "ppo"),
+]
 # Tables merged by benchmarks/merge_seed_runs.py: earlier serial seeds scored on the sweep's
 # held-out seeds beside the Ray trials of the missing ones (Platoon-v0: seeds 0-2 serial, 3-4 Ray)
 MERGED = {("Platoon-v0", "ppo")}
@@ -57,11 +63,24 @@ def test_sweep_record_has_the_ship_command_and_five_finished_seeds(env_id, algo)
     assert all(t["stage"] == "final" and t["error"] is None for t in trials), trials
     heldout = rec["sweep"]["heldout"]["seeds"]
     assert len(heldout) >= 20 and not set(heldout) & EVALUATE_SEEDS
-    # the winner: lowest held-out failure rate, then highest held-out mean return
-    best = min(trials, key=lambda t: (t["heldout_failure_rate"], -t["heldout_return_mean"]))
+    # every trial was scored on evaluate.py's named scenarios (seed 0) of the env
+    labels = [s.label for s in named_scenarios(env_id)]
+    for t in trials:
+        assert list(t["named"]) == labels, (t["trial_id"], list(t["named"]))
+        failed = [k for k, v in t["named"].items() if v.get("failure", 0.0) > 0]
+        assert t["named_failed"] == failed and t["named_failures"] == len(failed)
+    # the winner: fewest failed named scenarios, then lowest held-out failure rate, then
+    # highest held-out mean return
+    best = min(
+        trials,
+        key=lambda t: (t["named_failures"], t["heldout_failure_rate"], -t["heldout_return_mean"]),
+    )
     assert rec["sweep"]["winner"] == best["trial_id"] and rec["seed"] == best["seed"]
+    assert rec["sweep"]["selection"].startswith("fewest failed named evaluate.py scenarios")
     for k in ("heldout_return_mean", "heldout_return_worst", "heldout_failure_rate"):
         assert rec["heldout_eval"][k] == best[k]
+    assert rec["named_eval"]["named"] == best["named"]
+    assert rec["named_eval"]["named_failures"] == 0  # the shipped agent passes every one
     # the summary is the median / worst over the seeds of the per-seed numbers
     summary = rec["sweep"]["summary"]
     means = [t["heldout_return_mean"] for t in trials]
@@ -96,6 +115,14 @@ def test_shipped_model_earns_its_recorded_heldout_scores(env_id, algo):
     assert np.min(returns) == pytest.approx(got["heldout_return_worst"], rel=1e-9)
     assert fails == got["heldout_failed_seeds"]
     assert len(fails) / len(eps) == got["heldout_failure_rate"]
+    # ... and its named-scenario rows, each rolled out here on that scenario's own env kwargs
+    for sc in named_scenarios(env_id):
+        (ep,) = evaluate(
+            env_id, {"shipped": policy}, seeds=[0], scenario=sc.scenario, env_kwargs=sc.env_kwargs
+        )
+        named = rec["named_eval"]["named"][sc.label]
+        assert ep.metrics["return"] == pytest.approx(named["return"], rel=1e-9), sc.label
+        assert ep.metrics["failure"] == named["failure"] == 0.0, sc.label
 
 
 # Issue 14's target: 0 failures on evaluate.py's 20 reporting seeds.  WheelSlip-v0 is checked here

@@ -8,14 +8,20 @@ Optuna's TPE sampler proposed.  A trial:
    statistics) every ``--checkpoint-freq`` env steps;
 2. scores the final model on the held-out randomized-scenario seeds (default 2000–2019: never
    evaluate.py's reporting seeds 1000–1019, nor the training envs' seeds, which are
-   ``seed + i`` for env i) through the shared :func:`vehgym.evaluation.evaluate`;
+   ``seed + i`` for env i) through the shared :func:`vehgym.evaluation.evaluate`
+   (:func:`heldout_eval`), and on evaluate.py's named scenarios of the env at seed 0
+   (:func:`named_eval`: ``paper``, TruckRollover-v0's ``dbc``, Platoon-v0's string and
+   braking scenarios; vehgym.named_scenarios);
 3. reports the score with its final checkpoint (model, statistics, ``<algo>.json`` record,
    ``heldout.json``).
 
-The winner is the trial with the lowest held-out failure rate, then the highest held-out mean
-return.  Tune's scalar objective (what Optuna maximizes) is ``score = mean return −
-10⁶ × failure rate``: lexicographic in practice (one failure in 20 seeds costs 5·10⁴, more than
-any return difference of these envs).  Intermediate reports carry ``score = NaN`` (no held-out
+The winner (:func:`select_winner`) is the finished trial with the fewest failed named
+scenarios, then the lowest held-out failure rate, then the highest held-out mean return: an
+agent that rolls the truck over in evaluate.py's ``dbc`` row is not shipped however well it
+does on the random seeds.  Tune's scalar objective (what Optuna maximizes) is ``score = mean
+return − 10⁶ × failure rate − 10⁷ × named failures``: lexicographic in practice (one failure in
+20 seeds costs 5·10⁴, more than any return difference of these envs; a failed named scenario
+costs more than a failure rate of 1).  Intermediate reports carry ``score = NaN`` (no held-out
 evaluation mid-training).
 
 ``--resume DIR`` restores the Tune experiment in ``DIR/tune`` (``Tuner.restore``): finished
@@ -53,15 +59,27 @@ __all__ = [
     "parse_seeds",
     "load_search_space",
     "heldout_eval",
+    "named_eval",
     "run_sweep",
     "select_winner",
+    "rank_key",
+    "score_of",
     "summarize_trials",
     "FAILURE_WEIGHT",
+    "NAMED_FAILURE_WEIGHT",
+    "SELECTION",
 ]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 #: score = mean return - FAILURE_WEIGHT * failure rate (see the module docstring)
 FAILURE_WEIGHT = 1e6
+#: ... - NAMED_FAILURE_WEIGHT * failed named scenarios: one outweighs any held-out failure rate
+NAMED_FAILURE_WEIGHT = 10 * FAILURE_WEIGHT
+#: the winner rule, as recorded in sweep.json and <algo>.json
+SELECTION = (
+    "fewest failed named evaluate.py scenarios (seed 0), then lowest held-out failure rate, "
+    "then highest held-out mean return"
+)
 _KINDS = ("loguniform", "uniform", "int", "logint", "choice")
 _MAX_SEEDS = 10_000
 
@@ -259,6 +277,44 @@ def heldout_eval(
     }
 
 
+def named_eval(env_id: str, model_path: Path, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """Score a saved model on evaluate.py's named scenarios of ``env_id`` (seed 0, each with its
+    own env kwargs over the training ones; vehgym.named_scenarios).  A scenario the model cannot
+    act on (another observation or action size: Platoon-v0's N = 10 and formation scenarios for
+    an N = 6 agent) is listed as not applicable, as evaluate.py leaves it out of its rows.
+
+    Returns ``named`` (label -> ``{"return", "failure"}`` or ``{"skipped": why}``),
+    ``named_failures`` (how many applicable scenarios failed) and ``named_failed`` (their
+    labels)."""
+    import gymnasium as gym
+
+    from vehgym.agents import load_agent
+    from vehgym.episodes import single_threaded
+    from vehgym.evaluation import rollout
+    from vehgym.named_scenarios import acts_on, named_scenarios
+
+    base = {k: v for k, v in env_kwargs.items() if k != "scenario"}
+    named: dict[str, dict[str, Any]] = {}
+    with single_threaded():
+        policy = load_agent(model_path)
+        for sc in named_scenarios(env_id):
+            env = gym.make(env_id, scenario=sc.scenario, **{**base, **sc.env_kwargs})
+            try:
+                env.reset(seed=0)
+                if not acts_on(policy, env):
+                    named[sc.label] = {"skipped": "the model's spaces do not fit this scenario"}
+                    continue
+                ep = rollout(env, policy, seed=0, policy_name="trial")
+            finally:
+                env.close()
+            named[sc.label] = {
+                "return": float(ep.metrics["return"]),
+                "failure": float(ep.metrics["failure"]),
+            }
+    failed = [k for k, v in named.items() if v.get("failure", 0.0) > 0]
+    return {"named": named, "named_failures": len(failed), "named_failed": failed}
+
+
 def _checkpoint_callback(every: int, algo: str) -> Any:
     from ray import tune
     from stable_baselines3.common.callbacks import BaseCallback
@@ -325,9 +381,12 @@ def _trial(config: dict[str, Any], base: dict[str, Any]) -> None:
     )
     out_dir = trial_dir / "model" / env_id
     scores = heldout_eval(env_id, out_dir / f"{algo}.zip", record["env_kwargs"], base["heldout"])
+    named = named_eval(env_id, out_dir / f"{algo}.zip", record["env_kwargs"])
+    scores["score"] = score_of({**scores, **named})
     final = {
         **common,
         **scores,
+        **named,
         "hyperparams": {k: overrides[k] for k in sorted(overrides)},
         "timesteps": record["timesteps"],
         "train_wall_s": record["wall_time_s"],
@@ -340,17 +399,41 @@ def _trial(config: dict[str, Any], base: dict[str, Any]) -> None:
 
 
 # ----------------------------------------------------------------------------- the sweep
+def score_of(row: dict[str, Any]) -> float:
+    """Tune's scalar objective of a scored trial (the module docstring): held-out mean return
+    - FAILURE_WEIGHT x held-out failure rate - NAMED_FAILURE_WEIGHT x failed named scenarios."""
+    return (
+        float(row["heldout_return_mean"])
+        - FAILURE_WEIGHT * float(row["heldout_failure_rate"])
+        - NAMED_FAILURE_WEIGHT * float(row["named_failures"])
+    )
+
+
+def rank_key(row: dict[str, Any]) -> tuple[float, float, float]:
+    """The winner rule's sort key (smallest wins): failed named scenarios (a row never scored
+    on them, from before the rule, ranks after every scored one), held-out failure rate,
+    minus the held-out mean return."""
+    n = row.get("named_failures")
+    return (
+        math.inf if n is None else float(n),
+        float(row["heldout_failure_rate"]),
+        -float(row["heldout_return_mean"]),
+    )
+
+
 def select_winner(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
-    """Lowest held-out failure rate, then highest held-out mean return (finished trials)."""
+    """The finished trial first by :func:`rank_key` (:data:`SELECTION`); ``None`` if none
+    finished."""
     done = [r for r in rows if r.get("stage") == "final"]
     if not done:
         return None
-    return min(done, key=lambda r: (r["heldout_failure_rate"], -r["heldout_return_mean"]))
+    return min(done, key=rank_key)
 
 
 def summarize_trials(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
     """Median and worst over the finished trials of the held-out mean return, worst return and
-    failure rate (worst: lowest returns, highest failure rate)."""
+    failure rate (worst: lowest returns, highest failure rate), and of the failed named
+    scenarios where every finished trial was scored on them."""
     done = [r for r in rows if r.get("stage") == "final"]
     if not done:
         return {}
@@ -361,6 +444,9 @@ def summarize_trials(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
         "heldout_return_worst": min(r["heldout_return_worst"] for r in done),
         "heldout_failure_rate": max(r["heldout_failure_rate"] for r in done),
     }
+    if all(r.get("named_failures") is not None for r in done):
+        med["named_failures"] = float(statistics.median(r["named_failures"] for r in done))
+        worst["named_failures"] = max(r["named_failures"] for r in done)
     return {"median": med, "worst": worst, "trials": {"finished": len(done), "all": len(rows)}}
 
 
@@ -371,6 +457,8 @@ _COLUMNS = (
     "heldout_return_mean",
     "heldout_return_worst",
     "heldout_failure_rate",
+    "named_failures",
+    "named_failed",
     "timesteps",
     "train_wall_s",
     "stage",
@@ -383,6 +471,8 @@ def _fmt(v: Any) -> str:
         return "-" if math.isnan(v) else f"{v:.4g}"
     if isinstance(v, dict):
         return ",".join(f"{k}={_fmt(x)}" for k, x in v.items()) or "-"
+    if isinstance(v, list):
+        return ",".join(str(x) for x in v) or "-"
     return "-" if v is None else str(v)
 
 
@@ -395,7 +485,7 @@ def print_table(rows: list[dict[str, Any]], summary: dict[str, Any], winner: str
     for name in ("median", "worst"):
         if name in summary:
             s = summary[name]
-            cells.append([name, "", "", "", *(_fmt(s[k]) for k in _COLUMNS[3:6]), "", ""])
+            cells.append([name, "", "", "", *(_fmt(s.get(k)) for k in _COLUMNS[3:7]), "", "", ""])
     widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
     print("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)))
     for c in cells:
@@ -425,6 +515,9 @@ def _rows(results: Any, space: dict[str, Any]) -> list[dict[str, Any]]:
             "heldout_return_worst",
             "heldout_failure_rate",
             "heldout_failed_seeds",
+            "named",
+            "named_failures",
+            "named_failed",
             "score",
             "timesteps",
             "train_wall_s",
@@ -529,7 +622,7 @@ def run_sweep(args: Any, argv: list[str]) -> int:
         "command": command,
         "seeds": seeds,
         "heldout": {"scenario": "random", "seeds": base["heldout"]},
-        "selection": "lowest held-out failure rate, then highest held-out mean return",
+        "selection": SELECTION,
         "search_space": base["space"] or None,
         "search": "optuna TPE (ray.tune.search.optuna.OptunaSearch)" if space else None,
         "trials": rows,
@@ -542,7 +635,12 @@ def run_sweep(args: Any, argv: list[str]) -> int:
         w = csv.writer(f)
         w.writerow(_COLUMNS)
         for r in rows:
-            w.writerow([_fmt(r.get(c)) if c == "hyperparams" else r.get(c) for c in _COLUMNS])
+            w.writerow(
+                [
+                    _fmt(r.get(c)) if c in ("hyperparams", "named_failed") else r.get(c)
+                    for c in _COLUMNS
+                ]
+            )
     print(
         f"\n== {base['env']} {base['algo']}: {len(rows)} trials, held-out seeds "
         f"{base['heldout'][0]}-{base['heldout'][-1]} ({len(base['heldout'])}) =="
@@ -603,6 +701,7 @@ def _ship(src: Path, dest: Path, algo: str, table: dict[str, Any], win: dict[str
             "heldout_failed_seeds",
         )
     }
+    record["named_eval"] = {k: win.get(k) for k in ("named", "named_failures", "named_failed")}
     record["sweep"] = {
         k: table[k]
         for k in (
@@ -626,6 +725,9 @@ def _ship(src: Path, dest: Path, algo: str, table: dict[str, Any], win: dict[str
                 "heldout_return_worst",
                 "heldout_failure_rate",
                 "heldout_failed_seeds",
+                "named",
+                "named_failures",
+                "named_failed",
                 "timesteps",
                 "stage",
                 "error",

@@ -62,9 +62,43 @@ def _serial_row(seed: int, folder: Path, algo: str, heldout: list[int]) -> dict:
     }
 
 
+def table_from_rows(folder: Path) -> dict:
+    """The merged table rebuilt from its committed per-seed files ``folder/seed<k>.json`` (each
+    ``{"row": the table row with its held-out and named-scenario scores, "train_record": that
+    seed's train.py record}``): the rows, the median / worst over seeds and the winner by the
+    sweep's rule (docs/sweeps/Platoon-v0_ppo_20261215/ holds Platoon-v0's, whose models and
+    Ray folder are not kept)."""
+    files = sorted(Path(folder).glob("seed*.json"), key=lambda f: int(f.stem[4:]))
+    if not files:
+        raise SystemExit(f"{folder}: no seed<k>.json files")
+    rows, records = [], {}
+    for f in files:
+        data = json.loads(f.read_text())
+        row, rec = data["row"], data["train_record"]
+        if int(rec["seed"]) != int(row["seed"]) or f.stem != f"seed{row['seed']}":
+            raise SystemExit(f"{f}: the row and the training record are of different seeds")
+        rows.append(row)
+        records[int(row["seed"])] = rec
+    win = select_winner(rows)
+    return {
+        "trials": rows,
+        "summary": summarize_trials(rows),
+        "winner": None if win is None else win["trial_id"],
+        "train_records": records,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    if argv[:1] == ["--from-rows"] and len(argv) == 2:  # rebuild a committed table, print it
+        t = table_from_rows(Path(argv[1]))
+        print_table(t["trials"], t["summary"], t["winner"])
+        print(f"winner: {t['winner']}")
+        return 0
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0],
+        epilog="--from-rows DIR (alone): rebuild and print a table from DIR/seed<k>.json",
+    )
     p.add_argument("--env", required=True)
     p.add_argument("--algo", required=True)
     p.add_argument("--sweep", type=Path, required=True, help="a train.py --backend ray folder")

@@ -201,24 +201,24 @@ def test_evaluate_cli_ray_writes_the_serial_tables(local_ray, tmp_path):
 def test_two_trial_tune_run_writes_checkpoints_table_and_ships_the_winner(local_ray, tmp_path):
     runs, out = tmp_path / "runs", tmp_path / "agents"
     argv = ["--env", ENV, "--algo", "ppo", "--backend", "ray", "--seeds", "0-1"]
-    argv += ["--timesteps", "512", "--n-envs", "1", "--checkpoint-freq", "256"]
+    argv += ["--timesteps", "256", "--n-envs", "1", "--checkpoint-freq", "128"]
     argv += ["--eval-freq", "0", "--heldout-seeds", "2000-2001", "--no-progress"]
     argv += ["--run-dir", str(runs), "--out", str(out)]
-    argv += ["--hyperparams", "n_steps=128", "batch_size=64", "n_epochs=1", QUICK_PRETRAIN]
+    argv += ["--hyperparams", "n_steps=64", "batch_size=64", "n_epochs=1", QUICK_PRETRAIN]
     assert train_script.main(argv) == 0
     (sweep_dir,) = (runs / ENV).glob("ppo_sweep_*")
     table = json.loads((sweep_dir / "sweep.json").read_text())
     trials = table["trials"]
     assert sorted(t["seed"] for t in trials) == [0, 1]
     for t in trials:
-        assert t["stage"] == "final" and t["error"] is None and t["timesteps"] == 512
+        assert t["stage"] == "final" and t["error"] is None and t["timesteps"] == 256
         assert 0.0 <= t["heldout_failure_rate"] <= 1.0
         assert t["heldout_return_worst"] <= t["heldout_return_mean"]
         # scored on evaluate.py's named scenarios of the env (WheelSlip-v0: paper, seed 0)
         assert list(t["named"]) == ["paper"] and set(t["named"]["paper"]) == {"return", "failure"}
         assert t["named_failures"] == len(t["named_failed"]) == (t["named"]["paper"]["failure"] > 0)
         assert t["score"] == pytest.approx(score_of(t))
-        # checkpoints at 256 and 512 steps while training, then the scored final one
+        # checkpoints at 128 and 256 steps while training, then the scored final one
         ckpts = sorted(Path(t["checkpoint"]).parent.glob("checkpoint_*"))
         assert len(ckpts) == 3
         assert (ckpts[0] / "ppo.zip").exists() and (ckpts[0] / "ppo_vecnormalize.pkl").exists()
@@ -351,10 +351,16 @@ def test_bad_evaluate_backend_arguments_exit_2(extra, message, capsys, tmp_path)
 
 
 def test_serial_paths_never_import_ray(tmp_path):
-    """evaluate.py and train.py without --backend ray: neither Ray nor Optuna gets imported."""
+    """evaluate.py and train.py without --backend ray: neither Ray nor Optuna gets imported;
+    and a controller episode (what a Ray worker of a controller sweep runs) does not import
+    stable-baselines3 / torch (make_policy looks up shipped agents, "sb3-<algo>", only for
+    such names)."""
     code = f"""
 import sys
 sys.path.insert(0, {str(ROOT)!r})
+from vehgym.episodes import EpisodeTask, run_episode
+assert run_episode(EpisodeTask("WheelSlip-v0", "pid", "random", 1000)).metrics["failure"] == 0
+print("TORCH", sorted(m for m in sys.modules if m.split(".")[0] in ("torch", "stable_baselines3")))
 import importlib.util
 def load(name, file):
     spec = importlib.util.spec_from_file_location(name, {str(ROOT)!r} + "/" + file)
@@ -375,7 +381,7 @@ print("LOADED", sorted(m for m in sys.modules if m.split(".")[0] in ("ray", "opt
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path
     )
     assert p.returncode == 0, p.stderr[-2000:]
-    assert "LOADED []" in p.stdout
+    assert "LOADED []" in p.stdout and "TORCH []" in p.stdout
 
 
 def test_backend_ray_without_ray_installed_says_how_to_install(monkeypatch, capsys, tmp_path):

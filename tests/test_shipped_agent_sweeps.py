@@ -145,3 +145,39 @@ def test_shipped_agent_never_fails_on_evaluate_reporting_seeds(env_id, algo):
     for s, m in agent.items():
         assert np.isfinite(m["stopping_distance"]), s
         assert m["stopping_distance"] <= 1.1 * pid[s]["stopping_distance"], (s, m, pid[s])
+
+
+# The merged tables' inputs, committed (the serial seeds' models and the Ray sweep folder are
+# not kept): one docs/sweeps/<EnvId>_<algo>_<date>/seed<k>.json per seed, its table row and its
+# train.py record.
+MERGED_INPUTS = {("Platoon-v0", "ppo"): "docs/sweeps/Platoon-v0_ppo_20261215"}
+
+
+@pytest.mark.parametrize("env_id,algo", sorted(MERGED))
+def test_merged_table_rebuilds_from_its_committed_per_seed_files(env_id, algo):
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location(
+        "vehgym_merge_seed_runs", root / "benchmarks" / "merge_seed_runs.py"
+    )
+    merge = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(merge)
+    rec = _record(env_id, algo)
+    table = merge.table_from_rows(root / MERGED_INPUTS[(env_id, algo)])
+    assert table["winner"] == rec["sweep"]["winner"]
+    assert table["summary"] == rec["sweep"]["summary"]
+    keys = ("seed", "heldout_return_mean", "heldout_failure_rate", "named", "named_failures")
+    assert [[t[k] for k in keys] for t in table["trials"]] == [
+        [t[k] for k in keys] for t in rec["sweep"]["trials"]
+    ]
+    for seed, train in table["train_records"].items():
+        # each seed's training record is the run the record's sources name
+        assert train["command"] == rec["sweep"]["sources"][str(seed)] or (
+            "--backend ray" in rec["sweep"]["sources"][str(seed)]
+            and train["command"].startswith(f"python train.py --env {env_id} --algo {algo}")
+        )
+        assert train["hyperparams"] == rec["hyperparams"]  # one config for every seed
+    shipped = table["train_records"][rec["seed"]]
+    assert shipped["timesteps"] == rec["timesteps"] and shipped["seed"] == rec["seed"]

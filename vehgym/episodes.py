@@ -102,11 +102,13 @@ def make_policy(env_id: str, name: str) -> Any:
         from vehgym.safety import FilteredPolicy
 
         return FilteredPolicy(make_policy(env_id, name[: -len("+filter")]), name=name)
+    # a controller first: shipped agents are named "sb3-<algo>" (vehgym.agents), and looking
+    # them up imports stable-baselines3 and torch (~2 s in every fresh Ray worker)
+    if not name.startswith("sb3-") and name in baselines.available(env_id):
+        return baselines.make(name, env_id)
     agents = shipped_agents(env_id)
     if name in agents:
         return agents[name]()
-    if name in baselines.available(env_id):
-        return baselines.make(name, env_id)
     known = sorted({*baselines.available(env_id), *agents})
     raise ValueError(f"unknown policy {name!r} for {env_id}; available: {known}")
 

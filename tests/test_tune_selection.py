@@ -144,3 +144,44 @@ def test_named_eval_matches_evaluate_py_rows(tmp_path):
     assert got["named_failures"] == sum(float(r["failure"]) > 0 for r in rows.values())
     # dbc is a different road from paper: the two returns differ
     assert got["named"]["paper"]["return"] != got["named"]["dbc"]["return"]
+
+
+def test_reselect_sweep_scores_the_trials_models_and_refuses_a_stale_folder(tmp_path):
+    """benchmarks/reselect_sweep.py on a one-trial table pointing at the shipped WheelSlip-v0
+    model: the trial gets the named results the shipped record holds, the winner is written
+    beside the table; a folder whose record is of another seed is refused."""
+    import json
+
+    pytest.importorskip("stable_baselines3")
+    from vehgym.agents import AGENTS_DIR
+
+    rs = _load("vehgym_reselect_sweep", "benchmarks/reselect_sweep.py")
+    env_id = "WheelSlip-v0"
+    rec = json.loads((AGENTS_DIR / env_id / "ppo.json").read_text())
+    row = {
+        "trial_id": "t1",
+        "seed": rec["seed"],
+        "stage": "final",
+        "checkpoint": str(AGENTS_DIR / env_id),
+        **{k: rec["heldout_eval"][k] for k in ("heldout_return_mean", "heldout_failure_rate")},
+        "heldout_return_worst": rec["heldout_eval"]["heldout_return_worst"],
+    }
+    table = {
+        "env_id": env_id,
+        "algo": "ppo",
+        "heldout": rec["sweep"]["heldout"],
+        "trials": [row, {"trial_id": "t9", "seed": 9, "stage": "training"}],
+        "winner": "t9",
+    }
+    path = tmp_path / "sweep.json"
+    path.write_text(json.dumps(table))
+    assert rs.main(["--table", str(path)]) == 0
+    out = json.loads((tmp_path / "sweep_named.json").read_text())
+    assert out["winner"] == "t1" and out["reselected"]["previous_winner"] == "t9"
+    assert out["trials"][0]["named"] == rec["named_eval"]["named"]
+    assert out["trials"][1]["stage"] == "training" and "named" not in out["trials"][1]
+    # a row whose folder holds another seed's run
+    table["trials"] = [{**row, "seed": rec["seed"] + 1}]
+    path.write_text(json.dumps(table))
+    with pytest.raises(SystemExit, match="another seed"):
+        rs.main(["--table", str(path)])

@@ -185,3 +185,31 @@ def test_reselect_sweep_scores_the_trials_models_and_refuses_a_stale_folder(tmp_
     path.write_text(json.dumps(table))
     with pytest.raises(SystemExit, match="another seed"):
         rs.main(["--table", str(path)])
+
+
+def test_table_rows_name_the_seed_of_a_trial_that_never_started():
+    """A stopped seed sweep lists its unstarted trials (no config, no metrics) with the grid's
+    seed, from Tune's trial numbering, so the printed table and sweep.json say which seeds are
+    missing."""
+    from types import SimpleNamespace
+
+    from vehgym.tune_sweep import _rows
+
+    base = "/x/tune/_trial_f6097_0000{i}_{i}_seed={s}_2026-12-15_07-55-57"
+    started = SimpleNamespace(
+        metrics={"trial_id": "f6097_00000", "stage": "training"},
+        config={"seed": 10},
+        path=base.format(i=0, s=10),
+        error=None,
+        checkpoint=None,
+    )
+    unstarted = SimpleNamespace(
+        metrics={}, config={}, path=base.format(i=2, s=30), error=None, checkpoint=None
+    )
+    rows = _rows([unstarted, started], {}, seeds=[10, 20, 30])
+    assert [(r["trial_id"], r["seed"], r["stage"]) for r in rows] == [
+        ("f6097_00000", 10, "training"),
+        ("f6097_00002", 30, "not started"),
+    ]
+    # with a search space the trial number says nothing about the seed
+    assert _rows([unstarted], {"gamma": ("uniform", [0.9, 0.99])}, [10, 20, 30])[0]["seed"] is None

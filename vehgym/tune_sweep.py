@@ -495,14 +495,26 @@ def print_table(rows: list[dict[str, Any]], summary: dict[str, Any], winner: str
             print(f"trial {r.get('trial_id')} (seed {r.get('seed')}) failed: {r['error']}")
 
 
-def _rows(results: Any, space: dict[str, Any]) -> list[dict[str, Any]]:
+def _rows(
+    results: Any, space: dict[str, Any], seeds: list[int] | None = None
+) -> list[dict[str, Any]]:
+    """One table row per Tune result.  A trial that never started has no config in its result:
+    its seed is then the grid's ``seeds[i]`` for trial ``<experiment>_<i>`` (seed sweeps
+    without a search space, where Tune numbers the trials in grid order)."""
     rows = []
     for res in results:
         m = dict(res.metrics or {})
         cfg = dict(res.config or {})
+        name = Path(str(res.path)).name  # _trial_<experiment>_<i>_<i>_seed=<s>_<date>
+        seed = cfg.get("seed")
+        if seed is None and not space and seeds:
+            parts = name.split("_")
+            if len(parts) > 3 and parts[1] == "trial" and parts[3].isdigit():
+                i = int(parts[3])
+                seed = seeds[i] if i < len(seeds) else None
         row = {
-            "trial_id": m.get("trial_id") or Path(str(res.path)).name,
-            "seed": cfg.get("seed"),
+            "trial_id": m.get("trial_id") or "_".join(name.split("_")[2:4]) or name,
+            "seed": seed,
             "hyperparams": {k: cfg[k] for k in sorted(space) if k in cfg},
             "stage": m.get("stage", "not started"),
             "error": None
@@ -612,7 +624,7 @@ def run_sweep(args: Any, argv: list[str]) -> int:
             )
     results = tuner.fit()
 
-    rows = _rows(results, space)
+    rows = _rows(results, space, seeds)
     summary = summarize_trials(rows)
     win = select_winner(rows)
     command = "python " + " ".join(shlex.quote(a) for a in ["train.py", *argv])

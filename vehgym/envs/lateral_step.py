@@ -348,80 +348,77 @@ def _observe_rows(
 
 
 @numba.njit(cache=True)
-def _step_row(
-    j, r, A, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, MAX_STEPS, TRUNC_STEPS,
-    CLIPPED, c, n_sub, xmax, lo, hi, OBS, INFO, REW, TERM, TRUNC, dx, pv
-):  # fmt: skip
-    """One control step of row ``r`` with action ``A[j]`` into output row ``j``; returns True
-    if the cost became non-finite.  ``dx``, ``pv``: scratch (n_x,), (preview points,)."""
-    vx, h, dr_max = c[_C_VX], c[_C_H], c[_C_DR_MAX]
-    cost_ref, cost_cap, pen = c[_C_COST_REF], c[_C_COST_CAP], c[_C_VIOL_PEN]
-    a0 = A[j, 0]
-    n_clipped = 1 if (a0 > 1.0 or a0 < -1.0) else 0
-    a0 = 1.0 if a0 > 1.0 else (-1.0 if a0 < -1.0 else a0)
-    CLIPPED[r] += n_clipped
-    U[r] = a0 * dr_max
-    m = SEGN[r]
-    lm._step_one(X[r], U[r], vx, P[r], SEG_S[r, :m], SEG_K[r, :m], SEG_DK[r, :m], h, n_sub)
-    K[r] += 1
-    _observe_row(
-        r, j, n_clipped, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, CLIPPED, c,
-        xmax, lo, hi, dx, pv, OBS, INFO
-    )  # fmt: skip
-    ib = INFO[j]
-    if not math.isfinite(ib[_I_COST]):
-        return True  # the caller raises, naming the sub-env
-    reward = -min(ib[_I_COST] / cost_ref, cost_cap) - pen * ib[_I_VIOL]
-    terminated = ib[_I_OFF] != 0.0 or ib[_I_SPIN] != 0.0
-    if terminated:
-        remaining = max(MAX_STEPS[r] - K[r], 0)
-        reward -= (cost_cap + pen) * remaining
-    REW[j] = reward
-    TERM[j] = terminated
-    TRUNC[j] = (not terminated) and K[r] >= TRUNC_STEPS[r]
-    return False
-
-
-#: Rows from which the vector env steps its sub-envs on all cores (numba ``prange``, threads:
-#: ``NUMBA_NUM_THREADS``), as truck_step / wheel_slip_step.  Both paths run :func:`_step_row`
-#: per row, so their results are bit-identical (tests/test_parallel_kernels.py).
-PARALLEL_MIN_ROWS = 256
-
-
-@numba.njit(cache=True)
 def _step_rows(
     rows, A, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, MAX_STEPS, TRUNC_STEPS,
     CLIPPED, c, n_sub, xmax, lo, hi, OBS, INFO, REW, TERM, TRUNC
 ):  # fmt: skip
+    """One control step of rows ``rows`` (state rows) with actions ``A[j]`` into output rows
+    ``j``; returns the first ``j`` whose cost became non-finite, else -1.  The per-row body is
+    inline here, not a called per-row function: with ~28 array arguments such a call cost the
+    single env ~2-4 % of its step (bench_env_ab.py)."""
+    vx, h, dr_max = c[_C_VX], c[_C_H], c[_C_DR_MAX]
+    cost_ref, cost_cap, pen = c[_C_COST_REF], c[_C_COST_CAP], c[_C_VIOL_PEN]
     dx = np.empty(X.shape[1])
     pv = np.empty(OBS.shape[1] - 6)
     for j in range(rows.shape[0]):
-        if _step_row(
-            j, rows[j], A, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, MAX_STEPS,
-            TRUNC_STEPS, CLIPPED, c, n_sub, xmax, lo, hi, OBS, INFO, REW, TERM, TRUNC, dx, pv
-        ):  # fmt: skip
+        r = rows[j]
+        a0 = A[j, 0]
+        n_clipped = 1 if (a0 > 1.0 or a0 < -1.0) else 0
+        a0 = 1.0 if a0 > 1.0 else (-1.0 if a0 < -1.0 else a0)
+        CLIPPED[r] += n_clipped
+        U[r] = a0 * dr_max
+        m = SEGN[r]
+        lm._step_one(X[r], U[r], vx, P[r], SEG_S[r, :m], SEG_K[r, :m], SEG_DK[r, :m], h, n_sub)
+        K[r] += 1
+        _observe_row(
+            r, j, n_clipped, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, CLIPPED, c,
+            xmax, lo, hi, dx, pv, OBS, INFO
+        )  # fmt: skip
+        ib = INFO[j]
+        if not math.isfinite(ib[_I_COST]):
             return j  # the caller raises, naming the sub-env
+        reward = -min(ib[_I_COST] / cost_ref, cost_cap) - pen * ib[_I_VIOL]
+        terminated = ib[_I_OFF] != 0.0 or ib[_I_SPIN] != 0.0
+        if terminated:
+            remaining = max(MAX_STEPS[r] - K[r], 0)
+            reward -= (cost_cap + pen) * remaining
+        REW[j] = reward
+        TERM[j] = terminated
+        TRUNC[j] = (not terminated) and K[r] >= TRUNC_STEPS[r]
     return -1
+
+
+#: Rows from which the vector env steps its sub-envs on all cores (numba ``prange``, threads:
+#: ``NUMBA_NUM_THREADS``), as truck_step / wheel_slip_step.  The parallel kernel runs
+#: :func:`_step_rows` itself on chunks of rows, so both paths compute each row with the same
+#: code and their results are bit-identical (tests/test_parallel_kernels.py).
+PARALLEL_MIN_ROWS = 256
+#: Rows per chunk of the parallel kernel (a chunk is one serial :func:`_step_rows` call).
+PARALLEL_CHUNK = 16
 
 
 @numba.njit(cache=True, parallel=True)
 def _step_rows_parallel(
     rows, A, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, MAX_STEPS, TRUNC_STEPS,
-    CLIPPED, c, n_sub, xmax, lo, hi, OBS, INFO, REW, TERM, TRUNC
+    CLIPPED, c, n_sub, xmax, lo, hi, OBS, INFO, REW, TERM, TRUNC, chunk
 ):  # fmt: skip
-    """:func:`_step_rows` over the rows in parallel (``prange``; rows are independent)."""
+    """:func:`_step_rows` over chunks of ``chunk`` rows in parallel (``prange``; rows are
+    independent); returns the first bad output row, else -1."""
     m = rows.shape[0]
-    bad = np.zeros(m, dtype=np.bool_)
-    for j in numba.prange(m):
-        dx = np.empty(X.shape[1])
-        pv = np.empty(OBS.shape[1] - 6)
-        bad[j] = _step_row(
-            j, rows[j], A, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, MAX_STEPS,
-            TRUNC_STEPS, CLIPPED, c, n_sub, xmax, lo, hi, OBS, INFO, REW, TERM, TRUNC, dx, pv
+    n_chunks = (m + chunk - 1) // chunk
+    bad = np.full(n_chunks, -1, dtype=np.int64)
+    for q in numba.prange(n_chunks):
+        a, b = q * chunk, min((q + 1) * chunk, m)
+        j = _step_rows(
+            rows[a:b], A[a:b], X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, MAX_STEPS,
+            TRUNC_STEPS, CLIPPED, c, n_sub, xmax, lo, hi, OBS[a:b], INFO[a:b], REW[a:b],
+            TERM[a:b], TRUNC[a:b]
         )  # fmt: skip
-    for j in range(m):
-        if bad[j]:
-            return j
+        if j >= 0:
+            bad[q] = a + j
+    for q in range(n_chunks):
+        if bad[q] >= 0:
+            return bad[q]
     return -1
 
 
@@ -443,8 +440,8 @@ def step_rows(
     """One control step of ``rows`` with finite, unclipped normalized ``actions``
     (len(rows), 1): (observations, info columns, rewards, terminated, truncated)."""
     obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), N_INFO)
-    kernel = _step_rows_parallel if len(rows) >= PARALLEL_MIN_ROWS else _step_rows
-    bad = kernel(
+    par = len(rows) >= PARALLEL_MIN_ROWS
+    bad = (_step_rows_parallel if par else _step_rows)(
         rows,
         np.ascontiguousarray(actions, dtype=np.float64),
         s.X,
@@ -470,6 +467,7 @@ def step_rows(
         rew,
         term,
         trunc,
+        *((PARALLEL_CHUNK,) if par else ()),
     )
     if bad >= 0:
         r = int(rows[bad])

@@ -344,111 +344,103 @@ def _observe_rows(
 
 
 @numba.njit(cache=True)
-def _step_row(
-    j, r, A, X, U, AUX, ACC, P, LX, LV, LA, SC, K, MAX_STEPS, TRUNC_STEPS, UCMD_PREV, DPREV,
-    AP_OLD, D_OLD, MIN_GAP, CLIPPED, c, n_sub, prescribed, steer, ctrl, w, lo, hi, OBS, INFO,
-    REW, TERM, TRUNC, dx, lead, glob, sq, a
-):  # fmt: skip
-    """One control step of row ``r`` with action ``A[j]`` into output row ``j``; returns True
-    if the state became non-finite.  ``dx`` .. ``a``: scratch."""
-    dt, h, umin, umax, dmax, pen = c[0], c[1], c[2], c[3], c[4], c[5]
-    cap = w[7]
-    nv = X.shape[1]
-    n_clipped = 0
-    for q in range(A.shape[1]):
-        v = min(max(A[j, q], -1.0), 1.0)
-        if v != A[j, q]:
-            n_clipped += 1
-        a[q] = v
-    CLIPPED[r] += n_clipped
-    pre_step(a, U[r], X[r], ctrl, steer, umin, umax, dmax, AP_OLD[r], D_OLD[r])
-    pm._rk4_batch(X[r], U[r], P[r : r + 1], h, n_sub)
-    K[r] += 1
-    k = K[r]
-    sc = SC[r]
-    if prescribed:  # the leader follows the scenario's profile exactly
-        X[r, 0, 0] = LX[r, k]
-        X[r, 0, 1] = sc[SC_TARGET_Y]
-        X[r, 0, 2] = 0.0
-        X[r, 0, 3] = LV[r, k]
-        X[r, 0, 4] = 0.0
-        X[r, 0, 5] = 0.0
-        X[r, 0, 6] = LA[r, k]
-        U[r, 0, 0] = LA[r, k]
-        U[r, 0, 1] = 0.0
-    for i in range(nv):
-        for q in range(X.shape[2]):
-            if not np.isfinite(X[r, i, q]):
-                return True  # the caller raises, naming the sub-env
-    for i in range(nv):
-        UCMD_PREV[r, i] = U[r, i, 0]
-        DPREV[r, i] = U[r, i, 1]
-    cost, collision, departure = _observe_row(
-        r, j, dt, dt, n_clipped, X, U, AUX, ACC, P, LX, LV, LA, SC, K, UCMD_PREV, DPREV,
-        AP_OLD, D_OLD, MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, dx, lead, glob, sq,
-        OBS, INFO
-    )  # fmt: skip
-    reward = -dt * cost
-    terminated = collision or departure
-    if terminated:
-        remaining = max(MAX_STEPS[r] - k, 0)
-        reward -= pen + cap * dt * remaining
-    REW[j] = reward
-    TERM[j] = terminated
-    TRUNC[j] = (not terminated) and k >= TRUNC_STEPS[r]
-    return False
-
-
-#: Rows from which the vector env steps its sub-envs on all cores (numba ``prange``, threads:
-#: ``NUMBA_NUM_THREADS``), as truck_step / wheel_slip_step.  Both paths run :func:`_step_row`
-#: per row, so their results are bit-identical (tests/test_parallel_kernels.py).
-PARALLEL_MIN_ROWS = 256
-
-
-@numba.njit(cache=True)
 def _step_rows(
     rows, A, X, U, AUX, ACC, P, LX, LV, LA, SC, K, MAX_STEPS, TRUNC_STEPS, UCMD_PREV, DPREV,
     AP_OLD, D_OLD, MIN_GAP, CLIPPED, c, n_sub, prescribed, steer, ctrl, w, lo, hi, OBS, INFO,
     REW, TERM, TRUNC
 ):  # fmt: skip
-    dx = np.empty((X.shape[1], X.shape[2]))
+    """One control step of rows ``rows`` (state rows) with actions ``A[j]`` into output rows
+    ``j``; returns the first ``j`` whose state became non-finite, else -1.  The per-row body
+    is inline here, not a called per-row function: with ~40 array arguments such a call cost
+    the single env ~6 % of its step (bench_env_ab.py)."""
+    dt, h, umin, umax, dmax, pen = c[0], c[1], c[2], c[3], c[4], c[5]
+    cap = w[7]
+    nv = X.shape[1]
+    n_act = A.shape[1]
+    dx = np.empty((nv, X.shape[2]))
     lead = np.empty(3)
     glob = np.empty(4)
     sq = np.empty(ctrl.shape[0])
-    a = np.empty(A.shape[1])
+    a = np.empty(n_act)
     for j in range(rows.shape[0]):
-        if _step_row(
-            j, rows[j], A, X, U, AUX, ACC, P, LX, LV, LA, SC, K, MAX_STEPS, TRUNC_STEPS,
-            UCMD_PREV, DPREV, AP_OLD, D_OLD, MIN_GAP, CLIPPED, c, n_sub, prescribed, steer,
-            ctrl, w, lo, hi, OBS, INFO, REW, TERM, TRUNC, dx, lead, glob, sq, a
-        ):  # fmt: skip
-            return j  # the caller raises, naming the sub-env
+        r = rows[j]
+        n_clipped = 0
+        for q in range(n_act):
+            v = min(max(A[j, q], -1.0), 1.0)
+            if v != A[j, q]:
+                n_clipped += 1
+            a[q] = v
+        CLIPPED[r] += n_clipped
+        pre_step(a, U[r], X[r], ctrl, steer, umin, umax, dmax, AP_OLD[r], D_OLD[r])
+        pm._rk4_batch(X[r], U[r], P[r : r + 1], h, n_sub)
+        K[r] += 1
+        k = K[r]
+        sc = SC[r]
+        if prescribed:  # the leader follows the scenario's profile exactly
+            X[r, 0, 0] = LX[r, k]
+            X[r, 0, 1] = sc[SC_TARGET_Y]
+            X[r, 0, 2] = 0.0
+            X[r, 0, 3] = LV[r, k]
+            X[r, 0, 4] = 0.0
+            X[r, 0, 5] = 0.0
+            X[r, 0, 6] = LA[r, k]
+            U[r, 0, 0] = LA[r, k]
+            U[r, 0, 1] = 0.0
+        for i in range(nv):
+            for q in range(X.shape[2]):
+                if not np.isfinite(X[r, i, q]):
+                    return j  # the caller raises, naming the sub-env
+        for i in range(nv):
+            UCMD_PREV[r, i] = U[r, i, 0]
+            DPREV[r, i] = U[r, i, 1]
+        cost, collision, departure = _observe_row(
+            r, j, dt, dt, n_clipped, X, U, AUX, ACC, P, LX, LV, LA, SC, K, UCMD_PREV, DPREV,
+            AP_OLD, D_OLD, MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, dx, lead, glob, sq,
+            OBS, INFO
+        )  # fmt: skip
+        reward = -dt * cost
+        terminated = collision or departure
+        if terminated:
+            remaining = max(MAX_STEPS[r] - k, 0)
+            reward -= pen + cap * dt * remaining
+        REW[j] = reward
+        TERM[j] = terminated
+        TRUNC[j] = (not terminated) and k >= TRUNC_STEPS[r]
     return -1
+
+
+#: Rows from which the vector env steps its sub-envs on all cores (numba ``prange``, threads:
+#: ``NUMBA_NUM_THREADS``), as truck_step / wheel_slip_step.  The parallel kernel runs
+#: :func:`_step_rows` itself on chunks of rows, so both paths compute each row with the same
+#: code and their results are bit-identical (tests/test_parallel_kernels.py).
+PARALLEL_MIN_ROWS = 256
+#: Rows per chunk of the parallel kernel (a chunk is one serial :func:`_step_rows` call).
+PARALLEL_CHUNK = 16
 
 
 @numba.njit(cache=True, parallel=True)
 def _step_rows_parallel(
     rows, A, X, U, AUX, ACC, P, LX, LV, LA, SC, K, MAX_STEPS, TRUNC_STEPS, UCMD_PREV, DPREV,
     AP_OLD, D_OLD, MIN_GAP, CLIPPED, c, n_sub, prescribed, steer, ctrl, w, lo, hi, OBS, INFO,
-    REW, TERM, TRUNC
+    REW, TERM, TRUNC, chunk
 ):  # fmt: skip
-    """:func:`_step_rows` over the rows in parallel (``prange``; rows are independent)."""
+    """:func:`_step_rows` over chunks of ``chunk`` rows in parallel (``prange``; rows are
+    independent); returns the first bad output row, else -1."""
     m = rows.shape[0]
-    bad = np.zeros(m, dtype=np.bool_)
-    for j in numba.prange(m):
-        dx = np.empty((X.shape[1], X.shape[2]))
-        lead = np.empty(3)
-        glob = np.empty(4)
-        sq = np.empty(ctrl.shape[0])
-        a = np.empty(A.shape[1])
-        bad[j] = _step_row(
-            j, rows[j], A, X, U, AUX, ACC, P, LX, LV, LA, SC, K, MAX_STEPS, TRUNC_STEPS,
+    n_chunks = (m + chunk - 1) // chunk
+    bad = np.full(n_chunks, -1, dtype=np.int64)
+    for q in numba.prange(n_chunks):
+        a, b = q * chunk, min((q + 1) * chunk, m)
+        j = _step_rows(
+            rows[a:b], A[a:b], X, U, AUX, ACC, P, LX, LV, LA, SC, K, MAX_STEPS, TRUNC_STEPS,
             UCMD_PREV, DPREV, AP_OLD, D_OLD, MIN_GAP, CLIPPED, c, n_sub, prescribed, steer,
-            ctrl, w, lo, hi, OBS, INFO, REW, TERM, TRUNC, dx, lead, glob, sq, a
+            ctrl, w, lo, hi, OBS[a:b], INFO[a:b], REW[a:b], TERM[a:b], TRUNC[a:b]
         )  # fmt: skip
-    for j in range(m):
-        if bad[j]:
-            return j
+        if j >= 0:
+            bad[q] = a + j
+    for q in range(n_chunks):
+        if bad[q] >= 0:
+            return bad[q]
     return -1
 
 
@@ -471,13 +463,13 @@ def step_rows(
     """One control step of ``rows`` with finite, unclipped normalized ``actions``
     (len(rows), n_act): (observations, info columns, rewards, terminated, truncated)."""
     obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), cfg.n_info)
-    kernel = _step_rows_parallel if len(rows) >= PARALLEL_MIN_ROWS else _step_rows
-    bad = kernel(
+    par = len(rows) >= PARALLEL_MIN_ROWS
+    bad = (_step_rows_parallel if par else _step_rows)(
         rows, np.ascontiguousarray(actions, dtype=np.float64), s.X, s.U, s.AUX, s.ACC, s.P,
         s.LX, s.LV, s.LA, s.SC, s.K, s.MAX_STEPS, s.TRUNC_STEPS, s.UCMD_PREV, s.DPREV,
         s.AP_OLD, s.D_OLD, s.MIN_GAP, s.CLIPPED, cfg.scalars, cfg.n_sub, cfg.prescribed,
         cfg.steer, cfg.ctrl, cfg.weights, cfg.obs_low, cfg.obs_high, obs, info, rew, term,
-        trunc
+        trunc, *((PARALLEL_CHUNK,) if par else ())
     )  # fmt: skip
     if bad >= 0:
         r = int(rows[bad])

@@ -30,6 +30,7 @@ env-specific: which env, its row table, its info keys, and the kernel call.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import chain
 from typing import Any, Protocol
 
 import gymnasium as gym
@@ -250,8 +251,9 @@ class RowEnvBatch:
         return self._obs.copy()
 
     def infos(self) -> dict[str, np.ndarray]:
-        info = self._info_t.copy()  # one copy; each key a contiguous row of it
-        return {k: info[c] for c, k in enumerate(self.info_keys)}
+        # one copy; each key a contiguous row of it (iterating the 2-D array makes the row
+        # views in C, not in a Python loop over the ~40-80 keys)
+        return dict(zip(self.info_keys, self._info_t.copy(), strict=True))
 
     def info_masks(self) -> dict[str, np.ndarray]:
         """Terminal entries exist only for the sub-envs that terminated at this step."""
@@ -318,7 +320,10 @@ class BatchedVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._started = False
-        self._mask_names: dict[str, str] = {}
+        # per key tuple: (key -> column, interleaved key/_key names, columns absent at reset)
+        self._layouts: dict[
+            tuple[str, ...], tuple[dict[str, int], tuple[str, ...], np.ndarray]
+        ] = {}
 
     # ------------------------------------------------------------------ helpers
     def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
@@ -340,34 +345,38 @@ class BatchedVectorEnv(VectorEnv):
 
     def _info_dict(self, rows_reset: np.ndarray | None = None) -> dict[str, Any]:
         values = self.core.infos()
-        keys = list(values)
+        keys = tuple(values)
+        layout = self._layouts.get(keys)
+        if layout is None:  # the key order is fixed per core: built once
+            index = {key: c for c, key in enumerate(keys)}
+            names = tuple(chain.from_iterable((key, "_" + key) for key in keys))
+            at_reset = set(self.core.reset_info_keys)
+            late = np.array([c for c, key in enumerate(keys) if key not in at_reset], np.int64)
+            layout = self._layouts[keys] = (index, names, late)
+        index, names, late = layout
         # every mask a row of one block (one allocation per step, not one per key: Platoon-v0
         # has ~70 keys, and per-key np.ones showed in the profile)
         masks = np.ones((len(keys), self.num_envs), dtype=bool)
         partial = self.core.info_masks() if hasattr(self.core, "info_masks") else {}
-        for c, key in enumerate(keys):
-            if key in partial:
-                masks[c] = partial[key]
-        if rows_reset is not None and rows_reset.size:
-            reset_keys = set(self.core.reset_info_keys)
-            late = [c for c, key in enumerate(keys) if key not in reset_keys]
-            if late:  # entries a freshly reset sub-env does not report
-                masks[np.ix_(np.array(late), rows_reset)] = False
-        info: dict[str, Any] = {}
-        present: np.ndarray = np.any(
-            masks, axis=1
-        )  # as SyncVectorEnv: a key only if some sub-env reports it
-        for c, key in enumerate(keys):
-            if present[c]:
-                info[key] = values[key]
-                info[self._mask_name(key)] = masks[c]
-        return info
-
-    def _mask_name(self, key: str) -> str:
-        name = self._mask_names.get(key)
-        if name is None:
-            name = self._mask_names[key] = "_" + key
-        return name
+        for key, m in partial.items():
+            c = index.get(key)
+            if c is not None:
+                masks[c] = m
+        if rows_reset is not None and rows_reset.size and late.size:
+            # entries a freshly reset sub-env does not report
+            masks[np.ix_(late, rows_reset)] = False
+        # key, _key, key2, _key2, ... as SyncVectorEnv orders them; the pairs are zipped in C
+        # (a Python loop over the keys was ~1/3 of this call at 40-80 keys)
+        pairs = chain.from_iterable(zip(values.values(), masks, strict=True))
+        present = masks.any(axis=1)
+        if present.all():
+            return dict(zip(names, pairs, strict=True))
+        # as SyncVectorEnv: a key only if some sub-env reports it
+        return {
+            name: v
+            for name, v, keep in zip(names, pairs, np.repeat(present, 2).tolist(), strict=True)
+            if keep
+        }
 
     # ------------------------------------------------------------------ gym API
     def reset(

@@ -6,16 +6,19 @@ step, and peer anchors measured in the same run.
 
 For every vehgym env id it prints:
 
-* single-env steps/s (random actions, ``scenario="random"``, rendering off);
+* single-env steps/s (one ``gym.make`` env with its wrappers, random actions,
+  ``scenario="random"``, rendering off, reset at each episode end; 2000 warm-up steps, then the
+  best of 3 blocks of 1 s wall time);
 * vector env-steps/s at N = 1, 64, 1024 for the native batch (``vectorization_mode=
   "vector_entry_point"``, where the env has one), ``SyncVectorEnv`` and ``AsyncVectorEnv``
-  (AsyncVectorEnv only up to N = 64: 1024 processes do not fit a 2-core machine);
+  (AsyncVectorEnv only up to N = 64: 1024 processes do not fit a 2-core machine; 3 warm-up
+  steps, then the best of 3 blocks of 1 s);
 * per-step time p50 / p99 (ms) of every registered reference controller on the paper scenario;
 
 and, as anchors in the same run, Gymnasium ``CartPole-v1`` (native and sync), ``Pendulum-v1``,
 and highway-env ``lane-keeping-v0`` (if installed).  The table goes to stdout and, with
 ``--json``, to a JSON file with the machine, versions and date.  ``--quick`` (under a minute)
-uses fewer steps and N = 1, 64 only.  Not a test: numbers depend on the machine and its load;
+uses one block of 0.15 s, 200 warm-up steps and N = 1, 64 only.  Not a test: numbers depend on the machine and its load;
 compare ratios within one run.
 """
 
@@ -26,7 +29,6 @@ import datetime as _dt
 import json
 import os
 import platform
-import statistics
 import sys
 import time
 import warnings
@@ -40,28 +42,50 @@ import numpy as np
 import vehgym
 
 
-def _single_rate(make: Callable[[], gym.Env], steps: int, repeats: int) -> float:
-    rates = []
-    for r in range(repeats):
-        env = make()
-        env.reset(seed=r)
-        env.action_space.seed(r)
-        acts = [env.action_space.sample() for _ in range(min(steps, 2000))]
-        for a in acts[:100]:  # warm-up: JIT, caches
-            _, _, te, tr, _ = env.step(a)
-            if te or tr:
-                env.reset()
-        t0 = time.perf_counter()
-        for i in range(steps):
-            _, _, te, tr, _ = env.step(acts[i % len(acts)])
-            if te or tr:
-                env.reset()
-        rates.append(steps / (time.perf_counter() - t0))
-        env.close()
-    return statistics.median(rates)
+def _best_rate(step: Callable[[int], None], per_call: int, min_s: float, repeats: int) -> float:
+    """Best of ``repeats`` timed blocks of at least ``min_s`` s of wall time each, in steps/s;
+    ``step(i)`` does one call worth ``per_call`` steps.  Blocks run for a time, not a count:
+    the former fixed 200 vector steps at N = 64 lasted ~0.1 s, and back-to-back repeats of it
+    differed by 1.4x under load (a scheduling hiccup or a cluster of autoresets)."""
+    best, i = 0.0, 0
+    for _ in range(repeats):
+        n, t0 = 0, time.perf_counter()
+        while True:
+            for _ in range(10):
+                step(i)
+                i += 1
+            n += 10
+            dt = time.perf_counter() - t0
+            if dt >= min_s:
+                break
+        best = max(best, n * per_call / dt)
+    return best
 
 
-def _vector_rate(env_id: str, n: int, mode: str, steps: int, kwargs: dict) -> float | None:
+def _single_rate(make: Callable[[], gym.Env], warmup: int, min_s: float, repeats: int) -> float:
+    """Steps/s of one env as a user runs it: one ``gym.make`` env (its wrappers included),
+    random actions (pre-drawn), reset at the end of each episode, ``warmup`` steps first (JIT
+    loading, caches), then the best of ``repeats`` blocks of ``min_s`` s."""
+    env = make()
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    acts = [env.action_space.sample() for _ in range(2000)]
+
+    def step(i: int) -> None:
+        _, _, te, tr, _ = env.step(acts[i % 2000])
+        if te or tr:
+            env.reset()
+
+    for i in range(warmup):
+        step(i)
+    rate = _best_rate(step, 1, min_s, repeats)
+    env.close()
+    return rate
+
+
+def _vector_rate(
+    env_id: str, n: int, mode: str, min_s: float, repeats: int, kwargs: dict
+) -> float | None:
     try:
         venv = gym.make_vec(env_id, num_envs=n, vectorization_mode=mode, **kwargs)
     except Exception as e:  # noqa: BLE001 - reported as "n/a" with the reason
@@ -73,10 +97,7 @@ def _vector_rate(env_id: str, n: int, mode: str, steps: int, kwargs: dict) -> fl
         acts = [venv.action_space.sample() for _ in range(16)]
         for a in acts[:3]:
             venv.step(a)
-        t0 = time.perf_counter()
-        for i in range(steps):
-            venv.step(acts[i % len(acts)])
-        return steps * n / (time.perf_counter() - t0)
+        return _best_rate(lambda i: venv.step(acts[i % 16]), n, min_s, repeats)
     finally:
         venv.close()
 
@@ -127,10 +148,10 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [e for e in envs if e not in vehgym.ENV_IDS]
     if unknown:
         ap.error(f"unknown env ids {unknown}; valid: {list(vehgym.ENV_IDS)}")
-    single_steps = 2000 if args.quick else 20000
+    warmup = 200 if args.quick else 2000
+    min_s = 0.15 if args.quick else 1.0  # wall time per timed block
     repeats = 1 if args.quick else 3
     sizes = (1, 64) if args.quick else (1, 64, 1024)
-    vec_steps = {1: 300 if args.quick else 3000, 64: 30 if args.quick else 200, 1024: 20}
     warnings.filterwarnings("ignore")
 
     results: dict[str, Any] = {
@@ -159,12 +180,11 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"{'single env':42s} {'steps/s':>12s}")
     for eid in envs:
-        rate = _single_rate(lambda e=eid: gym.make(e, scenario="random"), single_steps, repeats)
+        rate = _single_rate(lambda e=eid: gym.make(e, scenario="random"), warmup, min_s, repeats)
         results["single_steps_per_s"][eid] = rate
         print(f"{eid:42s} {rate:12,.0f}")
     for name, make in anchors.items():
-        n = single_steps if "highway" not in name else max(single_steps // 10, 500)
-        rate = _single_rate(make, n, repeats)
+        rate = _single_rate(make, warmup if "highway" not in name else 50, min_s, repeats)
         results["single_steps_per_s"][name] = rate
         print(f"{name:42s} {rate:12,.0f}")
 
@@ -177,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
                 if mode == "async" and n > 64:
                     row[mode] = None
                     continue
-                row[mode] = _vector_rate(eid, n, mode, vec_steps[n], kwargs)
+                row[mode] = _vector_rate(eid, n, mode, min_s, repeats, kwargs)
             results["vector_env_steps_per_s"].setdefault(eid, {})[str(n)] = row
             cells = [f"{v:12,.0f}" if v is not None else f"{'n/a':>12s}" for v in row.values()]
             print(f"{eid:30s} {n:5d} {' '.join(cells)}")

@@ -7,8 +7,9 @@ law's point location (bounded vs exhaustive scan) and the cost of building ``emp
         [--cold-start]
 
 The MPCs solve once per sample Ts (every second 20 ms env step by default); "per solve" rows
-time ``solve_qp`` (QP assembly + solve for ``mpc``; point location + affine map, or the
-implicit fallback, for ``empc``), "per step" rows every predict() call.  Point location is
+time the whole sample, observation to action (``TruckMPC._solve``: the estimator update, θ /
+QP assembly, the solve, the brake gating; for ``empc`` one compiled call, or the Python path
+for "python path"), "per step" rows every predict() call.  Point location is
 measured over the paper scenario and ``--held-out`` randomized seeds from 1000 (not used to
 build the laws).  ``--before REV`` adds a row for git revision REV's point location
 (``vehgym/baselines/explicit_mpc.py``) and stored laws, in the same run.  ``--cold-start``
@@ -46,26 +47,26 @@ gc.callbacks.append(lambda phase, info: _GC.__setitem__(0, _GC[0] + (phase == "s
 
 
 def _timed(ctrl, gc_hits: list[int] | None = None):
-    """Wrap ``solve_qp``: wall time and this thread's CPU time per solve (s).  The CPU time
+    """Wrap ``_solve`` (one sample, observation to action): wall time and this thread's CPU time per solve (s).  The CPU time
     (``time.thread_time``) leaves out the time the OS ran other processes, so on a loaded
     machine it is the better measure of the work a solve costs.  ``gc_hits`` collects the
     indices of solves during which the garbage collector ran."""
     times: list[float] = []
     cpu: list[float] = []
-    inner = ctrl.solve_qp
+    inner = ctrl._solve
 
-    def solve_qp(args):
+    def _solve(obs):
         g0 = _GC[0]
         c0 = time.thread_time()
         t0 = time.perf_counter()
-        u = inner(args)
+        a = inner(obs)
         times.append(time.perf_counter() - t0)
         cpu.append(time.thread_time() - c0)
         if gc_hits is not None and _GC[0] != g0:
             gc_hits.append(len(times) - 1)
-        return u
+        return a
 
-    ctrl.solve_qp = solve_qp
+    ctrl._solve = _solve
     return times, cpu
 
 
@@ -131,6 +132,7 @@ def main() -> None:
             dataclasses.replace(TruckMPCDesign(), backend="osqp")
         ),
         "empc (bounded, estimator)": lambda: make("empc", "TruckRollover-v0"),
+        "empc (python path, estimator)": lambda: _python_path(make("empc", "TruckRollover-v0")),
         "empc (bounded, no estimator)": lambda: make("empc-paper", "TruckRollover-v0"),
         "empc (scan, estimator)": lambda: _scan(make("empc", "TruckRollover-v0")),
         "empc (walk, no lists, estimator)": lambda: _lists(make("empc", "TruckRollover-v0"), 0),
@@ -304,6 +306,12 @@ def _scan(ctrl: TruckEMPC) -> TruckEMPC:
     return ctrl
 
 
+def _python_path(ctrl: TruckEMPC) -> TruckEMPC:
+    """``empc`` on the Python path (numpy calls per sample) instead of the one fused kernel."""
+    ctrl.FUSED = False
+    return ctrl
+
+
 def _lists(ctrl: TruckEMPC, n: int) -> TruckEMPC:
     """``empc`` with at most ``n`` candidate/top-list region tests after a failed walk."""
     ctrl.LIST_TESTS = n
@@ -374,7 +382,11 @@ def _before(rev: str) -> TruckEMPC:
                 warm.evaluate(th)
                 warm.method = "scan"
             _BEFORE[v] = law
-        ctrl.law = _OldLaw(_BEFORE[v].fresh())
+        old = _BEFORE[v].fresh()
+        old.max_list_tests = TruckEMPC.LIST_TESTS
+        # a revision whose law answers misses itself (solve) runs as it did; older ones get
+        # their miss path wrapped (_OldLaw); either way the Python path (not an ExplicitLaw)
+        ctrl.law = old if hasattr(old, "solve") else _OldLaw(old)
 
     ctrl.reset = reset
     return ctrl

@@ -334,3 +334,74 @@ def test_a_law_without_regions_answers_by_the_qp_alone(holed):
         du, j, source = empty.solve(th)
         assert j == -1 and source == ExplicitLaw.QP_OUTSIDE
         assert np.max(np.abs(du - _exact(law0.qp, th)[:3])) <= 1e-9
+
+
+def _inputs(ctrl, env, seed):
+    """Closed loop of ``ctrl``: the MPC input u (float64) after every sample, and the episode."""
+    us = []
+    inner = ctrl._solve
+
+    def _solve(obs):
+        a = inner(obs)
+        us.append(np.array(ctrl._u_prev, float))
+        return a
+
+    ctrl._solve = _solve
+    ep = rollout(env, ctrl, seed=seed)
+    return np.array(us), ep
+
+
+@pytest.mark.parametrize(
+    "name, seed, kwargs",
+    [
+        ("empc", 0, {}),
+        ("empc", 1012, {"scenario": "random"}),  # 24 misses of 375 (9 outside every region)
+        ("empc", 1001, {"scenario": "random", "param_randomization": 0.2, "sensor_noise": 1.0}),
+        ("empc-paper", 1001, {"scenario": "random"}),  # no estimator: 30 misses
+    ],
+)
+def test_the_fused_kernel_equals_the_python_path(paper, name, seed, kwargs):
+    """One compiled call per sample (_truck_empc_kernel) gives the Python path's closed loop:
+    the same float32 actions, the MPC inputs within 1e-12 (the Kalman products are summed in
+    another order than numpy's BLAS), the same regions and answer sources, misses included;
+    on the paper scenario it equals the implicit offset-free MPC."""
+    from vehgym.baselines import make
+
+    runs = {}
+    for fused in (True, False):
+        ctrl = make(name, "TruckRollover-v0")
+        ctrl.FUSED = fused
+        u, ep = _inputs(ctrl, gym.make("TruckRollover-v0", **kwargs), seed)
+        assert (ctrl._fz is not None) == fused
+        runs[fused] = (u, ep, ctrl)
+    (uf, epf, cf), (up, epp, cp) = runs[True], runs[False]
+    assert uf.shape == up.shape and np.max(np.abs(uf - up)) <= 1e-12
+    for j in range(3):
+        key = f"action_{j}"
+        assert np.array_equal(epf.trajectory[key], epp.trajectory[key]), key
+    assert cf.regions == cp.regions and cf.sources == cp.sources
+    assert cf.fallbacks == cp.fallbacks > 0  # the miss path (QP, then the compiled action) ran
+    assert cf.law.stage_counts == cp.law.stage_counts
+    if name == "empc" and seed == 0:
+        _, _, ep_i = paper
+        for key in ("y", "ltr", "yaw_rate", "delta_r"):
+            assert np.max(np.abs(epf.trajectory[key] - ep_i.trajectory[key])) < 1e-8, key
+
+
+def test_signal_table_rows_equal_the_per_step_previews():
+    """The fused kernel's scenario table (built once per episode, vectorized) holds exactly what
+    TruckMPC.qp_arguments computes at each sample (ramped lane change and steer included)."""
+    from vehgym.baselines._truck_empc_kernel import signal_table
+    from vehgym.envs.truck_scenarios import TruckScenario
+
+    sc = TruckScenario(lane_change_ramp=1.3, steer_ramp=0.37, steer_onset=1.9)
+    dt, Ts, Hp = 0.02, 0.04, 38
+    ks = np.arange(0, 752, 2)
+    tab = signal_table(sc, dt, Ts, Hp, ks, True)
+    for row, k in zip(tab, ks, strict=True):
+        t = k * dt
+        assert row[0] == float(sc.y_ref(t)) and row[1] == float(sc.delta_f(t))
+        assert np.array_equal(row[2 : 2 + Hp], sc.y_ref(t + Ts * np.arange(1, Hp + 1)))
+        assert np.array_equal(row[2 + Hp :], sc.delta_f(t + Ts * np.arange(Hp)))
+    still = signal_table(sc, dt, Ts, Hp, ks[:3], False)
+    assert np.array_equal(still[2, 2 : 2 + Hp], np.full(Hp, sc.y_ref(4 * dt)))

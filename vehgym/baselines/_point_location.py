@@ -42,7 +42,16 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["locate_bounded", "locate_scan", "b_vector", "LAW_ARRAYS"]
+__all__ = [
+    "locate_bounded",
+    "locate_scan",
+    "locate_step",
+    "b_vector",
+    "pack_law",
+    "unpack_law",
+    "work_layout",
+    "LAW_ARRAYS",
+]
 
 #: The law's arrays :func:`locate_bounded` takes last, in order (``ExplicitLaw`` passes them as
 #: one prebuilt tuple: no per-call lookups)
@@ -363,3 +372,193 @@ def locate_scan(theta, tol, Wcols, Wc, w0, G, Z, z0, ap, Lam, lam0, dsc, psc, b,
         if _inside(theta, b, j, G, Z, z0, ap, Lam, lam0, dsc, psc, tol, za):
             return j
     return -1
+
+
+# ---------------------------------------------------------------- packed form: one call
+# A numba call pays ~0.16 µs per array argument to type-check it (measured: 5.7 µs for 35
+# arrays, 0.4 µs for 3); the 21 law arrays are therefore packed into one float and one int
+# buffer (:func:`pack_law`) that the kernels slice back into views (no copies).  The law
+# arrays of an :class:`~vehgym.baselines.explicit_mpc.ExplicitLaw` *are* views into them.
+
+#: ``LAW_ARRAYS`` entries held in the float buffer (the rest are int64)
+_FLOAT = frozenset(("Wc", "w0", "G", "Z", "z0", "Lam", "lam0", "dsc", "psc"))
+#: layout row per array: offset, ndim, shape (3 entries, unused ones 1)
+_LAY = 5
+_ALIGN = 8  # offsets in multiples of 8 entries (64 bytes: a cache line, aligned SIMD loads)
+
+#: The point-location state of one law instance (``ist``, int64), by index: the region the
+#: next walk starts from (-1: none), the last located region, the region the last walk
+#: reached, 1 if ``theta_last``/``b_last`` hold the anchor, the number of extra candidates,
+#: 1 if the last answer was the QP's, walk misses, answers per stage (4), then the histogram
+#: of facets crossed per anchored walk (``HIST`` bins, the last one open), then the extra
+#: candidates (``EXTRA`` entries).
+I_LAST, I_HINT, I_REACHED, I_ANCHORED, I_NEXTRA, I_QPLAST, I_MISSES, I_STAGE = range(8)
+I_HIST = I_STAGE + 4
+HIST = 64
+I_EXTRA = I_HIST + HIST
+
+
+def pack_law(named: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """(float buffer, int buffer, layout, views): the :data:`LAW_ARRAYS` of ``named`` packed in
+    order into two contiguous buffers; ``views`` maps each name to its view into them."""
+    lay = np.zeros(len(LAW_ARRAYS) * _LAY, dtype=np.int64)
+    sizes = {"f": 0, "i": 0}
+    for k, name in enumerate(LAW_ARRAYS):
+        a = np.asarray(named[name])
+        if a.ndim > 3:
+            raise ValueError(f"{name}: at most 3 dimensions, got {a.shape}")
+        kind = "f" if name in _FLOAT else "i"
+        off = -(-sizes[kind] // _ALIGN) * _ALIGN
+        shape = list(a.shape) + [1] * (3 - a.ndim)
+        lay[k * _LAY : (k + 1) * _LAY] = [off, a.ndim, *shape]
+        sizes[kind] = off + a.size
+    lf = np.zeros(max(sizes["f"], 1), dtype=np.float64)
+    li = np.zeros(max(sizes["i"], 1), dtype=np.int64)
+    views = {}
+    for k, name in enumerate(LAW_ARRAYS):
+        off, nd, *shape = lay[k * _LAY : (k + 1) * _LAY].tolist()
+        buf = lf if name in _FLOAT else li
+        v = buf[off : off + int(np.prod(shape))].reshape(shape[:nd])
+        v[...] = named[name]
+        views[name] = v
+    return lf, li, lay, views
+
+
+@numba.njit(cache=True)
+def _v1(buf, lay, k):
+    o = lay[k * 5]
+    return buf[o : o + lay[k * 5 + 2]]
+
+
+@numba.njit(cache=True)
+def _v2(buf, lay, k):
+    o, d0, d1 = lay[k * 5], lay[k * 5 + 2], lay[k * 5 + 3]
+    return buf[o : o + d0 * d1].reshape((d0, d1))
+
+
+@numba.njit(cache=True)
+def _v3(buf, lay, k):
+    o, d0, d1, d2 = lay[k * 5], lay[k * 5 + 2], lay[k * 5 + 3], lay[k * 5 + 4]
+    return buf[o : o + d0 * d1 * d2].reshape((d0, d1, d2))
+
+
+@numba.njit(cache=True)
+def unpack_law(lf, li, lay):
+    """The :data:`LAW_ARRAYS` views of packed buffers (:func:`pack_law`), in order."""
+    return (
+        _v1(li, lay, 0),  # Wcols
+        _v2(lf, lay, 1),  # Wc
+        _v1(lf, lay, 2),  # w0
+        _v2(lf, lay, 3),  # G
+        _v3(lf, lay, 4),  # Z
+        _v2(lf, lay, 5),  # z0
+        _v1(li, lay, 6),  # act_ptr
+        _v1(li, lay, 7),  # act_idx
+        _v2(lf, lay, 8),  # Lam
+        _v1(lf, lay, 9),  # lam0
+        _v1(lf, lay, 10),  # dsc
+        _v2(lf, lay, 11),  # psc
+        _v2(li, lay, 12),  # pnb
+        _v1(li, lay, 13),  # dnb
+        _v1(li, lay, 14),  # sw_start
+        _v1(li, lay, 15),  # sw_idx
+        _v1(li, lay, 16),  # sw_add
+        _v1(li, lay, 17),  # sw_rem
+        _v1(li, lay, 18),  # cand_start
+        _v1(li, lay, 19),  # cand_idx
+        _v1(li, lay, 20),  # top
+    )
+
+
+def work_layout(dim: int, m: int, n: int) -> dict[str, slice]:
+    """Slices of a law instance's float work buffer ``lw``: the anchor θ0 and b(θ0), b(θ),
+    two z scratch vectors, the walk's probe point and its b."""
+    out, o = {}, 0
+    for name, size in (
+        ("theta_last", dim),
+        ("b_last", m),
+        ("b", m),
+        ("za", n),
+        ("zb", n),
+        ("probe", dim),
+        ("bprobe", m),
+    ):
+        out[name] = slice(o, o + size)
+        o += -(-size // _ALIGN) * _ALIGN
+    out["size"] = slice(0, o)
+    return out
+
+
+@numba.njit(cache=True)
+def _up8(size):
+    return -(-size // 8) * 8
+
+
+@numba.njit(cache=True)
+def _work(lw, dim, m, n):
+    """The :func:`work_layout` views of ``lw`` (same order; no allocation)."""
+    o1 = _up8(dim)
+    o2 = o1 + _up8(m)
+    o3 = o2 + _up8(m)
+    o4 = o3 + _up8(n)
+    o5 = o4 + _up8(n)
+    o6 = o5 + _up8(dim)
+    return (
+        lw[0:dim],
+        lw[o1 : o1 + m],
+        lw[o2 : o2 + m],
+        lw[o3 : o3 + n],
+        lw[o4 : o4 + n],
+        lw[o5 : o5 + dim],
+        lw[o6 : o6 + m],
+    )
+
+
+@numba.njit(cache=True, fastmath=FASTMATH)
+def locate_step(theta, ist, lw, lf, li, lay, max_walk, tol, max_tests):
+    """One stateful bounded point location: :func:`locate_bounded` from the state in ``ist``
+    (indices ``I_*``) and ``lw`` (:func:`work_layout`), then the state updated (anchor on a hit;
+    counts).  Returns the region or -1; b(θ) is left in ``lw``'s ``b`` and, on a hit, z(θ) of
+    the region in its ``za``."""
+    arrs = unpack_law(lf, li, lay)
+    dim = theta.shape[0]
+    m = arrs[2].shape[0]
+    n = arrs[4].shape[1]
+    theta_last, b_last, b, za, zb, probe, bprobe = _work(lw, dim, m, n)
+    last = ist[I_LAST]
+    anchored = last >= 0 and ist[I_ANCHORED] != 0
+    extra = ist[I_EXTRA : I_EXTRA + ist[I_NEXTRA]]
+    j, steps, stage, reached = locate_bounded(
+        theta,
+        theta_last if anchored else theta,
+        b_last,
+        last if anchored else -1,
+        ist[I_HINT],
+        max_walk,
+        tol,
+        max_tests,
+        extra,
+        b,
+        za,
+        zb,
+        probe,
+        bprobe,
+        *arrs,
+    )
+    ist[I_STAGE + stage] += 1
+    ist[I_REACHED] = reached
+    if anchored:
+        ist[I_HIST + min(steps, HIST - 1)] += 1
+        if stage:
+            ist[I_MISSES] += 1
+    if j >= 0:
+        ist[I_LAST] = j
+        ist[I_HINT] = j
+        ist[I_NEXTRA] = 0
+        ist[I_ANCHORED] = 1
+        theta_last[:] = theta
+        b_last[:] = b  # b(θ) becomes the next walk's b0
+    else:
+        ist[I_LAST] = -1
+        ist[I_ANCHORED] = 0
+    return j

@@ -39,8 +39,16 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _point_location as _pl
 from ._law_qp import HotStartQP
-from ._point_location import LAW_ARRAYS, b_vector, locate_bounded, locate_scan
+from ._point_location import (
+    LAW_ARRAYS,
+    b_vector,
+    locate_scan,
+    locate_step,
+    pack_law,
+    work_layout,
+)
 from .linear_mpc import BIG_BOUND
 
 __all__ = ["AffineQP", "ExplicitLaw", "affine_qp", "active_set_of"]
@@ -187,8 +195,6 @@ def _csr(rows: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
     return start, idx
 
 
-_NO_EXTRA = np.zeros(0, dtype=np.int64)  # no extra candidates (shared, never written)
-
 #: The per-region arrays (what the on-disk cache of a law holds), see _point_location: the
 #: factored regions (linear algebra), then the region graph and candidate lists (set operations).
 REGION_ARRAYS = ("Z", "z0", "act_ptr", "act_idx", "Lam", "lam0", "dsc", "psc", "kept")
@@ -263,19 +269,20 @@ class ExplicitLaw:
                 self._supersets.setdefault(act[:t] + act[t + 1 :], []).append(k)
         if not all(k in self.arrays for k in GRAPH_ARRAYS):
             self.arrays = {**self.arrays, **self._graph(kept, self.transitions)}
-        # the kernel's law arrays in its order, prebuilt (no dict lookups per call)
+        # the kernel's law arrays packed into two buffers (one numba argument each, not 21);
+        # the stored arrays become views into them (no second copy of the regions)
         named = {**self.arrays, "Wcols": self._Wcols, "Wc": self._Wc, "w0": self._w0, "G": self._G}
-        self._law_arrays = tuple(named[k] for k in LAW_ARRAYS)
+        self._lf, self._li, self._lay, views = pack_law(named)
+        self.arrays = {k: views.get(k, v) for k, v in self.arrays.items()}
+        self._Wc, self._w0, self._G = views["Wc"], views["w0"], views["G"]
+        self._law_arrays = tuple(views[k] for k in LAW_ARRAYS)
         self.method = "bounded"
         self.max_walk = 16
         #: region tests after a failed walk (candidate, extra and top lists together); the
         #: default tries every list (at most 4 K_CANDIDATES + K_TOP tests)
         self.max_list_tests = 1 << 30
-        dim, m = qp.F.shape[1], qp.G.shape[0]
-        self._b = np.empty(m)
-        self._b_last = np.empty(m)
-        self._za, self._zb = np.empty(n), np.empty(n)
-        self._probe, self._bprobe = np.empty(dim), np.empty(m)
+        dim = qp.F.shape[1]
+        self._hot: HotStartQP | None = None
         self._reset_state()
         if self.n_regions:  # compile (or load the compiled cache) now, not at the first solve
             self.fresh().locate(np.zeros(dim))
@@ -372,18 +379,60 @@ class ExplicitLaw:
         return True
 
     def _reset_state(self) -> None:
-        self._last = -1
-        self._hint = -1
-        self._reached = -1
-        self._qp_last = False  # the last answer was the QP's (its working set is the warm start)
-        self._hot: HotStartQP | None = None
-        self._extra = _NO_EXTRA
-        self._theta_last: np.ndarray | None = None
-        self.walk_steps: list[int] = []
-        self.walk_misses = 0
-        # answers per stage: walk, candidate list, top list, not found (a list: cheaper to
-        # increment every solve than a numpy array)
-        self.stage_counts = [0, 0, 0, 0]
+        """New point-location state (own buffers): no anchor, no counts."""
+        n, dim = self.qp.F.shape
+        m = self.qp.G.shape[0]
+        # the compiled location's state (_point_location.I_*) and work buffers (work_layout)
+        self._ist = np.zeros(_pl.I_EXTRA + self.K_CANDIDATES, dtype=np.int64)
+        self._ist[[_pl.I_LAST, _pl.I_HINT, _pl.I_REACHED]] = -1
+        w = work_layout(dim, m, n)
+        self._lw = np.zeros(w["size"].stop)
+        self._theta_last = self._lw[w["theta_last"]]
+        self._b_last, self._b = self._lw[w["b_last"]], self._lw[w["b"]]
+        self._za = self._lw[w["za"]]
+
+    # point-location state and counts, read from the compiled state (ist)
+    @property
+    def _last(self) -> int:
+        return int(self._ist[_pl.I_LAST])
+
+    @property
+    def _hint(self) -> int:
+        return int(self._ist[_pl.I_HINT])
+
+    @property
+    def _reached(self) -> int:
+        return int(self._ist[_pl.I_REACHED])
+
+    @property
+    def walk_misses(self) -> int:
+        """Anchored walks that did not end in the region holding θ."""
+        return int(self._ist[_pl.I_MISSES])
+
+    @property
+    def stage_counts(self) -> list[int]:
+        """Answers per stage: walk, candidate list, top list, not found."""
+        return self._ist[_pl.I_STAGE : _pl.I_STAGE + 4].tolist()
+
+    @property
+    def walk_steps(self) -> list[int]:
+        """Facets crossed by every anchored walk (sorted; from a histogram whose last bin,
+        ``HIST`` - 1 facets, holds the longer walks: bounded memory)."""
+        h = self._ist[_pl.I_HIST : _pl.I_HIST + _pl.HIST]
+        return np.repeat(np.arange(h.size), h).tolist()
+
+    def _set_anchor(self, j: int, theta: np.ndarray | None, b: np.ndarray | None) -> None:
+        """Anchor the next walk in region j at θ with b(θ) (j < 0 or θ None: no anchor)."""
+        ist = self._ist
+        ist[_pl.I_LAST] = j
+        if j >= 0 and theta is not None and b is not None:
+            self._theta_last[:] = theta
+            self._b_last[:] = b
+            ist[_pl.I_HINT] = j
+            ist[_pl.I_NEXTRA] = 0
+            ist[_pl.I_ANCHORED] = 1
+        else:
+            ist[_pl.I_ANCHORED] = 0
 
     # ------------------------------------------------------------------ construction
     def _regions(self, active_sets: list[tuple[int, ...]], order: np.ndarray) -> dict:
@@ -520,9 +569,6 @@ class ExplicitLaw:
         controller instance, so a process builds each law's regions once."""
         c = copy.copy(self)
         c._reset_state()
-        c._b, c._b_last = np.empty_like(self._b), np.empty_like(self._b_last)
-        c._za, c._zb = np.empty_like(self._za), np.empty_like(self._zb)
-        c._probe, c._bprobe = np.empty_like(self._probe), np.empty_like(self._bprobe)
         # its own DAQP workspace (the hot start is per-instance state), set up now: not in a solve
         qp = self.qp
         c._hot = HotStartQP(qp.H, qp.F, qp.f0, qp.G) if self.n_regions else None
@@ -534,23 +580,21 @@ class ExplicitLaw:
         next location then starts from the candidate lists of the last region located)."""
         act = tuple(int(c) for c in active_set)
         j = self.index.get(act, -1)
-        self._last = j
         if j >= 0:
-            self._theta_last = np.array(theta, dtype=np.float64)
-            self._b_last[:] = self.qp.W @ self._theta_last + self.qp.w0
-            self._hint = j
-            self._extra = _NO_EXTRA
+            th = np.array(theta, dtype=np.float64)
+            self._set_anchor(j, th, self.qp.W @ th + self.qp.w0)
         else:
             # θ is in no stored region; the next parameters likely re-enter one next to this
             # active set: the stored sets one constraint away become extra candidates
-            self._theta_last = None
+            self._set_anchor(-1, None, None)
             if self.max_list_tests <= 0:
-                self._extra = _NO_EXTRA  # no list tests: the next miss goes to the QP
+                self._ist[_pl.I_NEXTRA] = 0  # no list tests: the next miss goes to the QP
                 return j
             near = [self.index.get(act[:k] + act[k + 1 :], -1) for k in range(len(act))]
             near += self._supersets.get(act, [])
             near = list(dict.fromkeys(c for c in near if c >= 0))[: self.K_CANDIDATES]
-            self._extra = np.asarray(near, dtype=np.int64)
+            self._ist[_pl.I_EXTRA : _pl.I_EXTRA + len(near)] = near
+            self._ist[_pl.I_NEXTRA] = len(near)
         return j
 
     @property
@@ -582,40 +626,18 @@ class ExplicitLaw:
             return -1
         if self.method == "scan":
             return self.locate_scan(theta)
-        anchored = self._last >= 0 and self._theta_last is not None
-        j, steps, stage, reached = locate_bounded(
+        # one compiled call: the walk from the anchor, the lists, the state update
+        return locate_step(
             theta,
-            self._theta_last if anchored else theta,
-            self._b_last,
-            self._last if anchored else -1,
-            self._hint,
+            self._ist,
+            self._lw,
+            self._lf,
+            self._li,
+            self._lay,
             self.max_walk,
             self.tol,
             self.max_list_tests,
-            self._extra,
-            self._b,
-            self._za,
-            self._zb,
-            self._probe,
-            self._bprobe,
-            *self._law_arrays,
         )
-        # (the kernel returns Python ints; the bookkeeping stays minimal: it runs every solve)
-        self.stage_counts[stage] += 1
-        self._reached = reached
-        if anchored:
-            self.walk_steps.append(steps)
-            if stage:
-                self.walk_misses += 1
-        if j >= 0:
-            self._last = self._hint = j
-            if self._extra.size:
-                self._extra = _NO_EXTRA
-            self._theta_last = theta.copy()
-            self._b_last, self._b = self._b, self._b_last  # b(θ) becomes the next walk's b0
-        else:
-            self._last, self._theta_last = -1, None
-        return j
 
     def locate_scan(self, theta: np.ndarray) -> int:
         """Exhaustive location (every region, most visited first): unbounded, for analysis.
@@ -666,16 +688,21 @@ class ExplicitLaw:
         (None) if DAQP fails (the caller answers otherwise)."""
         theta = np.ascontiguousarray(theta, dtype=np.float64)
         j = self._locate(theta)
-        k = self.n_out
         if j >= 0:
-            self._qp_last = False
+            self._ist[_pl.I_QPLAST] = 0
             # the membership test that found j computed z(θ) = Z_j θ + z0_j into _za
-            return self._za[:k].copy(), j, self.LOCATED
+            return self._za[: self.n_out].copy(), j, self.LOCATED
+        return self.solve_missed(theta)
+
+    def solve_missed(self, theta: np.ndarray) -> tuple[np.ndarray | None, int, int]:
+        """:meth:`solve` after a point location of this contiguous float64 θ found no region
+        (it left b(θ) in the work buffer): the law's QP, hot-started (see :meth:`solve`)."""
+        k = self.n_out
         if self._hot is None:
             qp = self.qp
             self._hot = HotStartQP(qp.H, qp.F, qp.f0, qp.G)
         warm = None  # the previous QP's working set
-        if not self._qp_last and self.n_regions:
+        if not self._ist[_pl.I_QPLAST] and self.n_regions:
             # the region the walk reached, else the last located, else the most visited one
             src = self._reached if self._reached >= 0 else max(self._hint, 0)
             ptr = self.arrays["act_ptr"]
@@ -684,10 +711,10 @@ class ExplicitLaw:
         b = self._b
         z, lam, flag = self._hot.solve(theta, b, warm)
         if flag <= 0:
-            self._qp_last = False
-            self._last, self._theta_last = -1, None
+            self._ist[_pl.I_QPLAST] = 0
+            self._set_anchor(-1, None, None)
             return None, -1, self.QP_FAILED
-        self._qp_last = True
+        self._ist[_pl.I_QPLAST] = 1
         act = tuple(np.flatnonzero(lam).tolist())
         j = self.index.get(act, -1)
         if j < 0:  # weakly active rows (zero multiplier) in a stored set: by the residual, as
@@ -695,10 +722,7 @@ class ExplicitLaw:
             act = tuple(np.flatnonzero(self._G @ z - b >= -1e-7 * (1.0 + np.abs(b))).tolist())
             j = self.index.get(act, -1)
         if j >= 0:
-            self._last = self._hint = j
-            self._extra = _NO_EXTRA
-            self._theta_last = theta.copy()
-            self._b_last, self._b = self._b, self._b_last
+            self._set_anchor(j, theta, b)
         else:
             self.anchor(theta, act)
         return z[:k].copy(), j, self.QP_IN_REGION if j >= 0 else self.QP_OUTSIDE

@@ -38,6 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _truck_empc_kernel as _kernel
+from ._truck_empc_kernel import FusedBuffers, truck_empc_finish, truck_empc_step
 from .explicit_mpc import AffineQP, ExplicitLaw, active_set_of, affine_qp, solve_exact
 from .truck_mpc import PAPER_DESIGN, TruckMPC, TruckMPCDesign
 
@@ -290,6 +292,12 @@ class TruckEMPC(TruckMPC):
     #: the lowest CPU p99 and max each time, 8 or all (up to 128) lists only lengthened the
     #: tail (README "Explicit MPC", `bench_truck_controllers.py`).
     LIST_TESTS = 0
+    #: One compiled call per sample (:mod:`vehgym.baselines._truck_empc_kernel`: observation,
+    #: Kalman update, θ, point location, affine map, action); a miss returns to Python for the
+    #: law's QP.  False: the Python path (the same answers to rounding; for A/B timings).  An
+    #: instance or subclass that overrides ``solve_qp`` (to see every parameter) also runs the
+    #: Python path, as does a law with the scan location.
+    FUSED = True
 
     def __init__(
         self,
@@ -311,6 +319,7 @@ class TruckEMPC(TruckMPC):
         self.fallbacks = 0  # solves a QP answered (no stored region found by point location)
         self.outside = 0  # ... of them, θ in no stored region (or DAQP failed)
         self.out_of_band = False
+        self._fz: FusedBuffers | None = None
 
     def _law_speed(self, v0: float) -> float | None:
         """Design speed of the law valid at scenario speed ``v0`` (None: outside every band)."""
@@ -384,6 +393,18 @@ class TruckEMPC(TruckMPC):
         self.meta = self._laws[v][1]
         self.law = self.law.fresh()  # a new episode: no anchor for the walk
         self.law.max_list_tests = self.LIST_TESTS
+        self._fz = None
+        hooked = "solve_qp" in self.__dict__ or type(self).solve_qp is not TruckEMPC.solve_qp
+        if self.FUSED and not hooked and self.law.n_regions:
+            u = self.env
+            steps = int(round(u.scenario.duration / u.dt))
+            fz = FusedBuffers(self, steps // self._every + 2)
+            # the Python-side state attributes are views of the kernel's buffers
+            self._fz, self._u_prev, self._w_est = fz, fz.u_prev, fz.w
+            if self.kf is not None:
+                self.kf._z = fz.z
+            if not _WARMED:  # load the compiled kernels now, not inside the first solves
+                _warm(fz, self.law)
 
     def _raise_no_law(self, path: Path, key: str, v: float) -> None:
         paper = " --paper" if self.design.estimator is None else ""
@@ -422,14 +443,68 @@ class TruckEMPC(TruckMPC):
             self.outside += source != ExplicitLaw.QP_IN_REGION
         if du is not None:
             return args["u_prev"] + du
-        # DAQP failed on the law's QP: the implicit MPC (with its fallback plan) answers, and
-        # the next walk is anchored on its solution's active set (z = [ΔU, slack]).
-        u0 = super().solve_qp(args)
+        return self._implicit_answer(args, theta)
+
+    def _implicit_answer(self, args: dict[str, np.ndarray], theta: np.ndarray) -> np.ndarray:
+        """DAQP failed on the law's QP: the implicit MPC (with its fallback plan) answers, and
+        the next walk is anchored on its solution's active set (z = [ΔU, slack])."""
+        assert self.law is not None
+        u0 = TruckMPC.solve_qp(self, args)
         sol = self.last_solution
         dU = np.diff(sol.U, axis=0, prepend=np.asarray(args["u_prev"], float)[None, :])
         z = np.concatenate([dU.ravel(), sol.slack])
         self.law.anchor(theta, active_set_of(self.law.qp, theta, z))
         return u0
+
+    def _solve(self, obs: np.ndarray) -> np.ndarray:
+        """One sample: with the fused kernel, one compiled call (a miss: the law's QP here,
+        then the compiled action); otherwise the Python path (TruckMPC._solve)."""
+        fz, law = self._fz, self.law
+        if fz is None or type(law) is not ExplicitLaw or law.method != "bounded":
+            return super()._solve(obs)
+        k = self.env._k
+        s, r = divmod(k, self._every)
+        tab = fz.tab
+        if r or s >= tab.shape[0]:  # off the sample grid (a caller that skipped steps)
+            tab, s = fz.table_at(np.array([k])), 0
+        j = truck_empc_step(
+            obs,
+            s,
+            tab,
+            fz.fb,
+            fz.ci,
+            fz.act,
+            law._ist,
+            law._lw,
+            law._lf,
+            law._li,
+            law._lay,
+            law.max_walk,
+            law.tol,
+            law.max_list_tests,
+        )
+        if self._x_est is None:
+            self._x_est = fz.x
+        if j >= 0:
+            self.regions.append(j)
+            self.sources.append(ExplicitLaw.LOCATED)
+            return fz.act.copy()
+        # a miss: θ is in fz.theta, b(θ) in the law's work buffer
+        du, j, source = law.solve_missed(fz.theta)
+        self.regions.append(j)
+        self.sources.append(source)
+        self.fallbacks += 1
+        self.outside += source != ExplicitLaw.QP_IN_REGION
+        if du is not None:
+            u = fz.u_prev + du
+        else:
+            theta = fz.theta.copy()
+            nw = self.kf.nw if self.kf is not None else 0
+            u = self._implicit_answer(_unpack(theta, self._nu, self.design.Hp, nw), theta)
+        truck_empc_finish(
+            np.ascontiguousarray(u, dtype=np.float64), obs, s, tab, fz.fb, fz.ci, fz.act
+        )
+        return fz.act.copy()
 
     def stats(self) -> dict[str, float]:
         s = super().stats()
@@ -442,6 +517,21 @@ class TruckEMPC(TruckMPC):
         s["regions"] = float(self.law.n_regions) if self.law and not self.out_of_band else 0.0
         s["out_of_band"] = float(self.out_of_band)
         return s
+
+
+_WARMED: list[bool] = []
+
+
+def _warm(fz: FusedBuffers, law: ExplicitLaw) -> None:
+    """Run both kernels once on copies of the buffers (numba loads its cache at the first call
+    of each signature: ~25 ms that would otherwise land in the first timed solve and miss)."""
+    obs = np.zeros(fz.ci.max() + 1)
+    obs[fz.ci[_kernel.C_IVX]] = 10.0
+    fb, act, tab = fz.fb.copy(), fz.act.copy(), fz.tab.copy()
+    args = (law._ist.copy(), law._lw.copy(), law._lf, law._li, law._lay)
+    truck_empc_step(obs, 0, tab, fb, fz.ci, act, *args, law.max_walk, law.tol, 0)
+    truck_empc_finish(np.zeros(fz.u_prev.size), obs, 0, tab, fb, fz.ci, act)
+    _WARMED.append(True)
 
 
 def make_empc() -> TruckEMPC:

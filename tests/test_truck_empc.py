@@ -42,7 +42,7 @@ def test_paper_scenario_explicit_equals_implicit_and_is_safe(paper):
     m, tr = ep_e.metrics, ep_e.trajectory
     # every paper parameter lies in a stored region (the scan finds all, below); the walk finds
     # all but the first step's (no anchor) and a few multi-constraint crossings, where the
-    # hot-started QP names the region (measured: 4 of 375)
+    # hot-started QP names the region (measured: 4 of 375 without list tests, 0 with 8)
     st = empc.stats()
     assert st["outside"] == 0 and st["fallbacks"] <= 6 and st["walk_misses"] <= 10
     assert m["failure"] == 0 and np.all(tr["side_lifted"] == 0) and m["ltr_peak"] < 0.8
@@ -355,9 +355,9 @@ def _inputs(ctrl, env, seed):
     "name, seed, kwargs",
     [
         ("empc", 0, {}),
-        ("empc", 1012, {"scenario": "random"}),  # 24 misses of 375 (9 outside every region)
+        ("empc", 1012, {"scenario": "random"}),  # 9 of 375 solves outside every region
         ("empc", 1001, {"scenario": "random", "param_randomization": 0.2, "sensor_noise": 1.0}),
-        ("empc-paper", 1001, {"scenario": "random"}),  # no estimator: 30 misses
+        ("empc-paper", 1001, {"scenario": "random"}),  # no estimator: 13 outside
     ],
 )
 def test_the_fused_kernel_equals_the_python_path(paper, name, seed, kwargs):
@@ -380,8 +380,12 @@ def test_the_fused_kernel_equals_the_python_path(paper, name, seed, kwargs):
         key = f"action_{j}"
         assert np.array_equal(epf.trajectory[key], epp.trajectory[key]), key
     assert cf.regions == cp.regions and cf.sources == cp.sources
-    assert cf.fallbacks == cp.fallbacks > 0  # the miss path (QP, then the compiled action) ran
+    assert cf.fallbacks == cp.fallbacks and cf.outside == cp.outside
     assert cf.law.stage_counts == cp.law.stage_counts
+    if seed == 0:  # the list tests answered (the first step: the top list)
+        assert cf.law.stage_counts[1] + cf.law.stage_counts[2] > 0
+    else:
+        assert cf.fallbacks > 0  # the miss path (the QP, then the compiled action) ran
     if name == "empc" and seed == 0:
         _, _, ep_i = paper
         for key in ("y", "ltr", "yaw_rate", "delta_r"):

@@ -8,8 +8,12 @@ ppopt already timed out past 30 constraints), so regions come from **partial enu
 (:mod:`vehgym.baselines.explicit_mpc`): the active sets met by the exact QP on closed-loop
 parameters (linear model on the paper S-curve and on admissible random curvature sequences,
 plus perturbed copies).  Inside a stored region the law is exact (tests: equal to the implicit
-MPC within 1e-6); outside, the controller falls back to the implicit QP and counts it
-(``stats()["coverage"]``).
+MPC within 1e-6).  Where the bounded point location (walk from the last region, then at most
+:attr:`LateralEMPC.LIST_TESTS` list tests) finds no region, the law's own mpQP is solved at θ
+by DAQP hot-started from the region the walk reached (:meth:`ExplicitLaw.solve`, the machinery
+the truck ``empc`` uses: exact, and its optimal active set anchors the next walk); that is
+counted (``stats()["fallbacks"]``, ``stats()["coverage"]``).  Only if DAQP fails does the
+implicit MPC (with its fallback plan) answer.
 
 Build the stored law (keyed by a hash of the QP, so a design change asks for a rebuild)::
 
@@ -143,7 +147,11 @@ def build_law(
 
 
 class LateralEMPC(LateralMPC):
-    """Explicit MPC: point location + affine map; implicit QP outside the stored regions."""
+    """Explicit MPC: point location + affine map; the law's hot-started QP where no stored
+    region is found; the implicit MPC only if that QP fails."""
+
+    #: Region tests after a failed walk before the QP answers (as ``TruckEMPC.LIST_TESTS``)
+    LIST_TESTS = 8
 
     def __init__(self, design: GuaranteeDesign | None = None, name: str = "empc") -> None:
         super().__init__(design, name=name)
@@ -152,6 +160,7 @@ class LateralEMPC(LateralMPC):
         self.meta: dict = {}
         self.regions: list[int] = []
         self.fallbacks = 0
+        self.outside = 0
 
     def reset(self, env) -> None:
         super().reset(env)
@@ -166,17 +175,23 @@ class LateralEMPC(LateralMPC):
                     "`python -m vehgym.baselines.lateral_empc build`"
                 )
             active, counts, self.meta = stored
-            self.law = ExplicitLaw(qp, active, counts, n_out=1)
+            self._law0 = ExplicitLaw(qp, active, counts, n_out=1)
             self._law_for = self.core.sets.key
+        # own point-location state and DAQP workspace per episode, the regions shared
+        self.law = self._law0.fresh()
+        self.law.max_list_tests = self.LIST_TESTS
         self.regions = []
         self.fallbacks = 0
+        self.outside = 0
 
     def solve_qp(self, args: dict[str, np.ndarray]) -> float:
         assert self.law is not None
-        du, j = self.law.evaluate(pack_theta(args))
+        du, j, source = self.law.solve(pack_theta(args))
         self.regions.append(j)
-        if du is None:
+        if source != ExplicitLaw.LOCATED:
             self.fallbacks += 1
+            self.outside += source != ExplicitLaw.QP_IN_REGION
+        if du is None:  # DAQP failed on the law's QP: the implicit MPC and its fallback plan
             return super().solve_qp(args)
         self.n_solves += 1
         return float(args["u_prev"][0] + du[0])
@@ -186,6 +201,7 @@ class LateralEMPC(LateralMPC):
         n = len(self.regions)
         s["solves"] = float(n)
         s["fallbacks"] = float(self.fallbacks)
+        s["outside"] = float(self.outside)
         s["coverage"] = float(1 - self.fallbacks / n) if n else float("nan")
         s["regions"] = float(self.law.n_regions) if self.law else 0.0
         return s

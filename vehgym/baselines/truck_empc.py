@@ -8,10 +8,12 @@ u_min/u_max; ŵ, the estimator's disturbance estimate, only for the offset-free 
 laws are ``truck_empc_of_v<speed>.json``; ``empc-paper`` uses the estimator-free laws).
 Regions come from partial enumeration (:mod:`vehgym.baselines.explicit_mpc`).  Where the
 bounded point location (a walk of at most 16 facets from the last region, then
-:attr:`TruckEMPC.LIST_TESTS` list tests: none by default) finds no region, the law's own mpQP is solved at θ by DAQP hot-started from the
-region the walk reached (exact, ~10-40 µs; :meth:`ExplicitLaw.solve`) and counted
-(``stats()["fallbacks"]``; ``stats()["outside"]``: of those, θ in no stored region); only if
-DAQP fails does the implicit MPC answer.
+:attr:`TruckEMPC.LIST_TESTS` list tests: 8 by default) finds no region, the law's own mpQP is
+solved at θ by DAQP hot-started from the region the walk reached (exact, ~10-40 µs replayed;
+:meth:`ExplicitLaw.solve`) and counted (``stats()["fallbacks"]``; ``stats()["outside"]``: of
+those, θ in no stored region); only if DAQP fails does the implicit MPC answer.  Each sample is
+one compiled call (:mod:`vehgym.baselines._truck_empc_kernel`: the Kalman update, θ, the point
+location, the affine law and the action), a miss returns to Python for the QP only.
 
 One stored law needs one prediction model, so the explicit MPC is **speed-scheduled**: a law per
 design speed in :data:`SPEED_BANDS` (the randomized family's 12–18 m/s; the paper's 15 m/s is one
@@ -286,12 +288,13 @@ class TruckEMPC(TruckMPC):
     #: Scenario speeds within this of a law's design speed use that law, m/s (the build's
     #: closed-loop scenarios span ±0.75 m/s around each design speed, _collect_thetas).
     BAND_HALF_WIDTH = 0.75
-    #: Region tests after a failed walk before the hot-started QP answers (0: none).  A test
-    #: costs 1-3 µs, the QP 10-40 µs and it names the region by its active set; measured over
-    #: the paper scenario and 20 held-out seeds in three interleaved runs, no list tests gave
-    #: the lowest CPU p99 and max each time, 8 or all (up to 128) lists only lengthened the
-    #: tail (README "Explicit MPC", `bench_truck_controllers.py`).
-    LIST_TESTS = 0
+    #: Region tests after a failed walk before the hot-started QP answers (0: none).  Inside
+    #: the fused kernel a test costs 1-3 µs, while a QP answer (Python, DAQP) costs 0.05-0.3 ms
+    #: in the closed loop; over the paper scenario and 20 held-out seeds 8 tests cut the QP
+    #: answers from 85 to 40 of 7875 and the CPU p99 by 10-25 % in four interleaved runs
+    #: under load (16: 39 answers, the same tail; README "Explicit law tail").  On the
+    #: Python path (before the fused kernel) the lists cost more than they saved.
+    LIST_TESTS = 8
     #: One compiled call per sample (:mod:`vehgym.baselines._truck_empc_kernel`: observation,
     #: Kalman update, θ, point location, affine map, action); a miss returns to Python for the
     #: law's QP.  False: the Python path (the same answers to rounding; for A/B timings).  An
@@ -463,9 +466,11 @@ class TruckEMPC(TruckMPC):
         if fz is None or type(law) is not ExplicitLaw or law.method != "bounded":
             return super()._solve(obs)
         k = self.env._k
-        s, r = divmod(k, self._every)
+        s = k // self._every  # (no divmod: its tuple is a GC-tracked allocation per solve)
         tab = fz.tab
-        if r or s >= tab.shape[0]:  # off the sample grid (a caller that skipped steps)
+        if (
+            k % self._every or s >= tab.shape[0]
+        ):  # off the sample grid (a caller that skipped steps)
             tab, s = fz.table_at(np.array([k])), 0
         j = truck_empc_step(
             obs,

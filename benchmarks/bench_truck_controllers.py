@@ -203,8 +203,12 @@ def main() -> None:
             )
             if len(a["src"]) == c.size:
                 slow = np.argsort(-c)[: max(1, c.size // 100)]
-                located = int(np.sum(np.asarray(a["src"])[slow] == ExplicitLaw.LOCATED))
+                src = np.asarray(a["src"])
+                located = int(np.sum(src[slow] == ExplicitLaw.LOCATED))
                 extra += f"; slowest 1 %: {located} located, {slow.size - located} QP"
+                hit = src == ExplicitLaw.LOCATED
+                extra += f"; CPU max located {c[hit].max():.4f}" if hit.any() else ""
+                extra += f", QP answers {c[~hit].max():.4f}" if (~hit).any() else ""
             if stages[label].any():
                 extra += "; found by walk / candidates / top / none " + "/".join(
                     map(str, stages[label])
@@ -383,7 +387,7 @@ def _before(rev: str) -> TruckEMPC:
                 warm.method = "scan"
             _BEFORE[v] = law
         old = _BEFORE[v].fresh()
-        old.max_list_tests = TruckEMPC.LIST_TESTS
+        old.max_list_tests = 0  # TruckEMPC.LIST_TESTS before the fused kernel (ab26da9)
         # a revision whose law answers misses itself (solve) runs as it did; older ones get
         # their miss path wrapped (_OldLaw); either way the Python path (not an ExplicitLaw)
         ctrl.law = old if hasattr(old, "solve") else _OldLaw(old)

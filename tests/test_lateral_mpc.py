@@ -258,3 +258,24 @@ def test_empty_tube_set_falls_back_to_the_linear_design_then_raises(monkeypatch,
     monkeypatch.setattr(lm, "get_sets", lambda *a: dc.replace(real(*a), empty=True))
     with pytest.raises(ValueError, match="no robust terminal set"):
         make("mpc", env)
+
+
+def test_empc_closed_loop_equals_mpc_with_the_law_qp_on_misses():
+    """The explicit law's miss path (walk, 8 list tests, then the law's own mpQP by hot-started
+    DAQP: ExplicitLaw.solve) answers as the implicit MPC does: the paper S-curve closed loops of
+    `empc` and `mpc` agree to float32 rounding of the action, with QP answers among the steps
+    (measured: 10 of 1200, max |Δa| 7.7e-7)."""
+    import gymnasium as gym
+
+    from vehgym.baselines import make
+    from vehgym.evaluation import rollout
+
+    eps = {}
+    for name in ("mpc", "empc"):
+        ctrl = make(name, "LateralTracking-v0")
+        eps[name] = (rollout(gym.make("LateralTracking-v0", scenario="paper"), ctrl, seed=0), ctrl)
+    a = eps["mpc"][0].trajectory["action_0"]
+    b = eps["empc"][0].trajectory["action_0"]
+    assert a.shape == b.shape and np.max(np.abs(a - b)) <= 1e-5
+    st = eps["empc"][1].stats()
+    assert st["fallbacks"] > 0 and st["coverage"] > 0.9

@@ -28,6 +28,7 @@ SWEPT = [
     ("WheelSlip-v0", "ppo"),
     ("Platoon-v0", "ppo"),
     ("TruckRollover-v0", "ppo"),
+    ("WheelSlip-v0", "td3"),  # off-policy: TD3 fine tuned from the same `mpc` clone
 ]
 # Tables merged by benchmarks/merge_seed_runs.py: earlier serial seeds scored on the sweep's
 # held-out seeds beside the Ray trials of the missing ones (Platoon-v0: seeds 0-2 serial, 3-4 Ray)
@@ -128,7 +129,7 @@ def test_shipped_model_earns_its_recorded_heldout_scores(env_id, algo):
 # Issue 14's target: 0 failures on evaluate.py's 20 reporting seeds.  WheelSlip-v0 is checked here
 # because its earlier pure-PPO agent coasted (never stopped) on 4 of them (1005, 1008, 1010,
 # 1014); the sweep chose the shipped one on 2000-2019, so these seeds are a true hold-out.
-@pytest.mark.parametrize("env_id,algo", [("WheelSlip-v0", "ppo")])
+@pytest.mark.parametrize("env_id,algo", [("WheelSlip-v0", "ppo"), ("WheelSlip-v0", "td3")])
 def test_shipped_agent_never_fails_on_evaluate_reporting_seeds(env_id, algo):
     from vehgym import baselines
 

@@ -25,7 +25,6 @@ be a run of that seed.
 from __future__ import annotations
 
 import argparse
-import csv
 import datetime as _dt
 import json
 import shlex
@@ -39,9 +38,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from vehgym.tune_sweep import (  # noqa: E402
-    _COLUMNS,
     SELECTION,
-    _fmt,
     _ship,
     heldout_eval,
     named_eval,
@@ -49,6 +46,7 @@ from vehgym.tune_sweep import (  # noqa: E402
     score_of,
     select_winner,
     summarize_trials,
+    write_table,
 )
 
 
@@ -138,17 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     print_table(rows, out["summary"], out["winner"])
     print(f"winner: {win['trial_id']} (seed {win['seed']}); before: {table.get('winner')}")
     stem = args.table.with_name(args.table.stem + "_named")
-    stem.with_suffix(".json").write_text(json.dumps(out, indent=2, default=str) + "\n")
-    with open(stem.with_suffix(".csv"), "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(_COLUMNS)
-        for r in rows:
-            w.writerow(
-                [
-                    _fmt(r.get(c)) if c in ("hyperparams", "named_failed") else r.get(c)
-                    for c in _COLUMNS
-                ]
-            )
+    write_table(stem, out, rows)
     print(f"wrote {stem.with_suffix('.json')} and .csv")
     if args.ship:
         algo = table["algo"]

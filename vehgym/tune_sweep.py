@@ -62,6 +62,7 @@ __all__ = [
     "named_eval",
     "run_sweep",
     "select_winner",
+    "write_table",
     "rank_key",
     "score_of",
     "summarize_trials",
@@ -542,6 +543,22 @@ def _rows(
     return rows
 
 
+def write_table(stem: Path, table: dict[str, Any], rows: list[dict[str, Any]]) -> None:
+    """Write a sweep table as ``<stem>.json`` (the whole record) and ``<stem>.csv`` (one row per
+    trial, the table's columns; list-valued cells as text)."""
+    stem.with_suffix(".json").write_text(json.dumps(table, indent=2, default=str) + "\n")
+    with open(stem.with_suffix(".csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(_COLUMNS)
+        for r in rows:
+            w.writerow(
+                [
+                    _fmt(r.get(c)) if c in ("hyperparams", "named_failed") else r.get(c)
+                    for c in _COLUMNS
+                ]
+            )
+
+
 def run_sweep(args: Any, argv: list[str]) -> int:
     """``train.py --backend ray``: run (or resume) the sweep, write its table, ship the winner.
     Returns the exit code (0; 1 if no trial finished)."""
@@ -642,17 +659,7 @@ def run_sweep(args: Any, argv: list[str]) -> int:
         "winner": None if win is None else win["trial_id"],
         "sweep_dir": str(sweep_dir),
     }
-    (sweep_dir / "sweep.json").write_text(json.dumps(table, indent=2, default=str) + "\n")
-    with open(sweep_dir / "sweep.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(_COLUMNS)
-        for r in rows:
-            w.writerow(
-                [
-                    _fmt(r.get(c)) if c in ("hyperparams", "named_failed") else r.get(c)
-                    for c in _COLUMNS
-                ]
-            )
+    write_table(sweep_dir / "sweep", table, rows)
     print(
         f"\n== {base['env']} {base['algo']}: {len(rows)} trials, held-out seeds "
         f"{base['heldout'][0]}-{base['heldout'][-1]} ({len(base['heldout'])}) =="

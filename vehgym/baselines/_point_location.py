@@ -50,6 +50,7 @@ __all__ = [
     "pack_law",
     "unpack_law",
     "work_layout",
+    "law_za",
     "LAW_ARRAYS",
 ]
 
@@ -426,19 +427,19 @@ def pack_law(named: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.n
 
 @numba.njit(cache=True)
 def _v1(buf, lay, k):
-    o = lay[k * 5]
-    return buf[o : o + lay[k * 5 + 2]]
+    o = lay[k * _LAY]
+    return buf[o : o + lay[k * _LAY + 2]]
 
 
 @numba.njit(cache=True)
 def _v2(buf, lay, k):
-    o, d0, d1 = lay[k * 5], lay[k * 5 + 2], lay[k * 5 + 3]
+    o, d0, d1 = lay[k * _LAY], lay[k * _LAY + 2], lay[k * _LAY + 3]
     return buf[o : o + d0 * d1].reshape((d0, d1))
 
 
 @numba.njit(cache=True)
 def _v3(buf, lay, k):
-    o, d0, d1, d2 = lay[k * 5], lay[k * 5 + 2], lay[k * 5 + 3], lay[k * 5 + 4]
+    o, d0, d1, d2 = lay[k * _LAY], lay[k * _LAY + 2], lay[k * _LAY + 3], lay[k * _LAY + 4]
     return buf[o : o + d0 * d1 * d2].reshape((d0, d1, d2))
 
 
@@ -490,19 +491,20 @@ def work_layout(dim: int, m: int, n: int) -> dict[str, slice]:
 
 
 @numba.njit(cache=True)
-def _up8(size):
-    return -(-size // 8) * 8
+def _aligned(size):
+    """``size`` rounded up to a multiple of :data:`_ALIGN` (as :func:`work_layout` does)."""
+    return -(-size // _ALIGN) * _ALIGN
 
 
 @numba.njit(cache=True)
 def _work(lw, dim, m, n):
     """The :func:`work_layout` views of ``lw`` (same order; no allocation)."""
-    o1 = _up8(dim)
-    o2 = o1 + _up8(m)
-    o3 = o2 + _up8(m)
-    o4 = o3 + _up8(n)
-    o5 = o4 + _up8(n)
-    o6 = o5 + _up8(dim)
+    o1 = _aligned(dim)
+    o2 = o1 + _aligned(m)
+    o3 = o2 + _aligned(m)
+    o4 = o3 + _aligned(n)
+    o5 = o4 + _aligned(n)
+    o6 = o5 + _aligned(dim)
     return (
         lw[0:dim],
         lw[o1 : o1 + m],
@@ -512,6 +514,18 @@ def _work(lw, dim, m, n):
         lw[o5 : o5 + dim],
         lw[o6 : o6 + m],
     )
+
+
+# layout rows that give a law's sizes: m = len(w0) (constraints), n = Z.shape[1] (inputs)
+_K_W0 = LAW_ARRAYS.index("w0")
+_K_Z = LAW_ARRAYS.index("Z")
+
+
+@numba.njit(cache=True)
+def law_za(lw, dim, lay):
+    """The ``za`` work view of ``lw`` (:func:`work_layout`) for a law packed with layout
+    ``lay``: after a hit of :func:`locate_step` it holds z(θ) of the region found."""
+    return _work(lw, dim, lay[_K_W0 * _LAY + 2], lay[_K_Z * _LAY + 3])[3]
 
 
 @numba.njit(cache=True, fastmath=FASTMATH)

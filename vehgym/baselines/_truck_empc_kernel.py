@@ -34,7 +34,7 @@ import math
 import numba
 import numpy as np
 
-from ._point_location import I_QPLAST, _work, locate_step
+from ._point_location import I_QPLAST, law_za, locate_step
 
 __all__ = ["FusedBuffers", "truck_empc_step", "truck_empc_finish", "signal_table"]
 
@@ -361,7 +361,7 @@ def truck_empc_step(
         return j
     ist[I_QPLAST] = 0
     # the membership test that found j left z(θ) = Z_j θ + z0_j in the law's za
-    za = _work(lw, th.shape[0], lay[2 * 5 + 2], lay[4 * 5 + 3])[3]
+    za = law_za(lw, th.shape[0], lay)
     u = fb[ci[C_U] : ci[C_U] + nu]
     for q in range(nu):
         u[q] = fb[up + q] + za[q]

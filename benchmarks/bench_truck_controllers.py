@@ -4,17 +4,27 @@ the paper scenario, the per-solve time of the MPCs with and without the estimato
 law's point location (bounded vs exhaustive scan) and the cost of building ``empc`` instances.
 
     python benchmarks/bench_truck_controllers.py [--repeats 3] [--held-out 20] [--before REV]
-        [--cold-start]
+        [--cold-start] [--replays K]
 
 The MPCs solve once per sample Ts (every second 20 ms env step by default); "per solve" rows
 time the whole sample, observation to action (``TruckMPC._solve``: the estimator update, θ /
-QP assembly, the solve, the brake gating; for ``empc`` one compiled call, or the Python path
-for "python path"), "per step" rows every predict() call.  Point location is
+QP assembly, the solve, the brake gating; for ``empc`` one compiled call, for ``mpc`` two
+compiled calls around DAQP (``TruckMPC.FUSED``), or the Python path for "python path"), "per
+step" rows every predict() call.  Point location is
 measured over the paper scenario and ``--held-out`` randomized seeds from 1000 (not used to
 build the laws).  ``--before REV`` adds a row for git revision REV's point location
 (``vehgym/baselines/explicit_mpc.py``) and stored laws, in the same run.  ``--cold-start``
 times ``make("empc", env)`` in fresh processes (imports excluded) with the on-disk region cache
 off, cold (first write) and warm.
+
+``--replays K`` (K >= 3 for the worst case) runs the per-solve closed loops K times over the
+same seeds.  The loops are deterministic, so sample i of every repeat is the same computation
+(checked: the same θ, region, answer source and action bit for bit); the **minimum** of each
+sample's K CPU times is what the code needs, the rest is the machine (scheduler, steal time,
+cache state left by other jobs).  The report gives the raw max (machine jitter included) next
+to the max over samples of the per-sample minimum, and the same two numbers for a fixed
+compiled workload (:func:`_floor_work`, ~14 µs) timed the same way right after every sample:
+the VM's timing floor.
 """
 
 from __future__ import annotations
@@ -33,6 +43,7 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
+import numba
 import numpy as np
 
 import vehgym  # noqa: F401
@@ -46,11 +57,36 @@ _GC = [0]  # garbage collections started so far (gc.callbacks)
 gc.callbacks.append(lambda phase, info: _GC.__setitem__(0, _GC[0] + (phase == "start")))
 
 
-def _timed(ctrl, gc_hits: list[int] | None = None):
-    """Wrap ``_solve`` (one sample, observation to action): wall time and this thread's CPU time per solve (s).  The CPU time
-    (``time.thread_time``) leaves out the time the OS ran other processes, so on a loaded
-    machine it is the better measure of the work a solve costs.  ``gc_hits`` collects the
-    indices of solves during which the garbage collector ran."""
+@numba.njit(cache=True)
+def _floor_work(M, x, reps):  # pragma: no cover - compiled
+    """A fixed compiled workload (``reps`` products of the (202, 54) matrix M with x, the size
+    of the law's b(θ); ~14 µs at reps = 2, strict IEEE order: a serial chain of adds): the same
+    work on every call, so the spread of its
+    timings in the closed loop is the machine's, not the code's."""
+    acc = 0.0
+    for r in range(reps):
+        for i in range(M.shape[0]):
+            s = 0.0
+            for k in range(M.shape[1]):
+                s += M[i, k] * x[k]
+            acc += s * (r + 1)
+    return acc
+
+
+_FLOOR_M = np.random.default_rng(7).normal(size=(202, 54))
+_FLOOR_X = np.random.default_rng(8).normal(size=54)
+_FLOOR_REPS = 2
+
+
+def _timed(ctrl, gc_hits: list[int] | None = None, record: dict | None = None):
+    """Wrap ``_solve`` (one sample, observation to action): wall time and this thread's CPU
+    time per solve (s).  The CPU time (``time.thread_time``) leaves out the time the OS ran
+    other processes, so on a loaded machine it is the better measure of the work a solve
+    costs.  ``gc_hits`` collects the indices of solves during which the garbage collector ran.
+
+    ``record`` (a dict of lists; ``--replays``): per sample, the identity of the computation
+    (the action, u_prev, and for the fused ``empc`` θ; region and source come from the
+    controller) and the CPU time of :func:`_floor_work` run right after the sample."""
     times: list[float] = []
     cpu: list[float] = []
     inner = ctrl._solve
@@ -64,6 +100,15 @@ def _timed(ctrl, gc_hits: list[int] | None = None):
         cpu.append(time.thread_time() - c0)
         if gc_hits is not None and _GC[0] != g0:
             gc_hits.append(len(times) - 1)
+        if record is not None:
+            c1 = time.thread_time()
+            _floor_work(_FLOOR_M, _FLOOR_X, _FLOOR_REPS)
+            record["floor"].append(time.thread_time() - c1)
+            fz = getattr(ctrl, "_fz", None)
+            theta = fz.theta if fz is not None else np.zeros(0)
+            record["ident"].append(
+                np.concatenate([np.asarray(a, float), np.asarray(ctrl._u_prev, float), theta])
+            )
         return a
 
     ctrl._solve = _solve
@@ -95,6 +140,13 @@ def main() -> None:
         "--components",
         action="store_true",
         help="time the explicit law's pieces (b(θ), a region test, the hot-started QP) and exit",
+    )
+    ap.add_argument(
+        "--replays",
+        type=int,
+        default=1,
+        help="run the per-solve closed loops this many times (>= 3: the per-sample minimum, "
+        "the jitter-free worst case, and the timing floor of a fixed compiled workload)",
     )
     args = ap.parse_args()
     if args.components:
@@ -128,6 +180,7 @@ def main() -> None:
     variants = {
         "mpc (daqp, estimator)": lambda: make("mpc", "TruckRollover-v0"),
         "mpc (daqp, no estimator)": lambda: make("mpc-paper", "TruckRollover-v0"),
+        "mpc (daqp, python path, estimator)": lambda: _python_path(make("mpc", "TruckRollover-v0")),
         "mpc (osqp, estimator)": lambda: TruckMPC(
             dataclasses.replace(TruckMPCDesign(), backend="osqp")
         ),
@@ -167,14 +220,32 @@ def main() -> None:
     # order rotates per seed, so no variant always runs after the same one (whose memory
     # traffic sets the cache state it starts from).
     order = list(variants.items())
-    for i, (seed, sc) in enumerate(seeds):
+    replays = max(1, args.replays)
+    # per variant and repeat: CPU times, sample identities, floor timings, sources, regions
+    rec = {
+        label: [
+            {"c": [], "ident": [], "floor": [], "src": [], "regions": []} for _ in range(replays)
+        ]
+        for label in variants
+    }
+    for rep, (i, (seed, sc)) in (
+        (rep, item) for rep in range(replays) for item in enumerate(seeds)
+    ):
         r = i % len(order) if order else 0
         for label, factory in order[r:] + order[:r]:
-            a = acc[label]
             ctrl = factory()
+            rr = rec[label][rep]
+            record = {"floor": rr["floor"], "ident": rr["ident"]} if replays > 1 else None
             hits: list[int] = []
-            times, cpu = _timed(ctrl, hits)
+            times, cpu = _timed(ctrl, hits, record)
             rollout(gym.make("TruckRollover-v0", scenario=sc), ctrl, seed=seed)
+            rr["c"] += cpu
+            if isinstance(ctrl, TruckEMPC):
+                rr["src"] += ctrl.sources
+                rr["regions"] += ctrl.regions
+            if rep:
+                continue  # the per-variant report below is the first repeat's
+            a = acc[label]
             a["gc"] += [len(a["t"]) + i for i in hits]
             a["t"] += times
             a["c"] += cpu
@@ -214,6 +285,67 @@ def main() -> None:
                     map(str, stages[label])
                 )
         _row(label, np.asarray(a["t"]) * 1e3, extra)
+    if replays > 1:
+        _replay_report(rec)
+
+
+def _replay_report(rec: dict) -> None:
+    """The ``--replays`` report: per variant the raw CPU p50 / p99 / max over every sample of
+    every repeat (machine jitter included), then the same of the per-sample minimum over the
+    repeats (the cost the code needs), by answer source for ``empc``, and the fixed
+    workload's raw and per-sample-minimum figures from the same loops (the timing floor)."""
+    print(
+        "\nper sample over --replays repeats of the same closed loops (thread CPU ms, "
+        "p50 / p99 / max)"
+    )
+    q = lambda t: f"{np.percentile(t, 50):.4f} / {np.percentile(t, 99):.4f} / {t.max():.4f}"  # noqa: E731
+    floors_raw, floors_min = [], []
+    for label, reps in rec.items():
+        k = len(reps)
+        n = {len(r["c"]) for r in reps}
+        if len(n) != 1:
+            print(f"  {label}: repeats differ in length {sorted(n)}: not the same samples")
+            continue
+        ident = [np.array(r["ident"]) for r in reps]
+        same = all(np.array_equal(ident[0], x) for x in ident[1:])
+        same &= all(r["src"] == reps[0]["src"] and r["regions"] == reps[0]["regions"] for r in reps)
+        C = np.array([r["c"] for r in reps]) * 1e3  # (k, samples)
+        cmin = C.min(axis=0)
+        line = (
+            f"  {label}: {C.shape[1]} samples x {k} repeats, identical (θ, region, source, "
+            f"action, u_prev) in every repeat: {'yes' if same else 'NO'}\n"
+            f"      raw, machine jitter included: {q(C.ravel())}; samples > 0.3 ms: "
+            f"{int(np.sum(C > 0.3))} of {C.size}\n"
+            f"      per-sample minimum over the {k} repeats (the code's cost): {q(cmin)}; "
+            f"samples > 0.3 ms: {int(np.sum(cmin > 0.3))}"
+        )
+        src = np.asarray(reps[0]["src"])
+        if src.size == cmin.size:
+            hit = src == ExplicitLaw.LOCATED
+            for name, m in (("located", hit), ("QP answers", ~hit)):
+                if m.any():
+                    line += f"\n        {name} ({int(m.sum())}): {q(cmin[m])}"
+        print(line)
+        Fl = np.array([r["floor"] for r in reps]) * 1e3
+        floors_raw.append(Fl.ravel())
+        floors_min.append(Fl.min(axis=0))
+    if floors_raw:
+        fr, fm = np.concatenate(floors_raw), np.concatenate(floors_min)
+        work = _floor_replayed()
+        print(
+            f"  timing floor: the fixed compiled workload ({work:.1f} µs back to back), timed "
+            f"right after every sample above:\n      raw {q(fr)} (> 0.3 ms: "
+            f"{int(np.sum(fr > 0.3))} of {fr.size}); per-sample minimum {q(fm)}"
+        )
+
+
+def _floor_replayed(n: int = 2000) -> float:
+    """Thread CPU µs per call of :func:`_floor_work` back to back (its cost without the loop)."""
+    _floor_work(_FLOOR_M, _FLOOR_X, _FLOOR_REPS)
+    c0 = time.thread_time()
+    for _ in range(n):
+        _floor_work(_FLOOR_M, _FLOOR_X, _FLOOR_REPS)
+    return (time.thread_time() - c0) / n * 1e6
 
 
 def _components(held_out: int) -> None:
@@ -310,8 +442,9 @@ def _scan(ctrl: TruckEMPC) -> TruckEMPC:
     return ctrl
 
 
-def _python_path(ctrl: TruckEMPC) -> TruckEMPC:
-    """``empc`` on the Python path (numpy calls per sample) instead of the one fused kernel."""
+def _python_path(ctrl: TruckMPC) -> TruckMPC:
+    """``empc`` / ``mpc`` on the Python path (numpy calls per sample) instead of the fused
+    kernels."""
     ctrl.FUSED = False
     return ctrl
 

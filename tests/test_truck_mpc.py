@@ -104,3 +104,68 @@ def test_mpc_reads_nominal_not_true_parameters():
     env2.reset(seed=0)
     ctrl.reset(env2)
     assert ctrl._p.m_s == 12000.0 and env2.unwrapped.model.true.m_s == 12487.0
+
+
+def _closed_loop(ctrl, env, seed, fail_at=()):
+    """Closed loop of ``ctrl``: the MPC input u after every sample, its last_solution at every
+    sample, and the episode; DAQP raises at the samples in ``fail_at`` (the fallback plan)."""
+    us, sols = [], []
+    inner = ctrl._solve
+    k = [0]
+
+    def _solve(obs):
+        backend = ctrl.mpc._backend
+        real = type(backend).solve.__get__(backend)
+        if k[0] in fail_at:
+            backend.solve = lambda *a, **kw: (_ for _ in ()).throw(RuntimeError("down"))
+        try:
+            a = inner(obs)
+        finally:
+            backend.solve = real
+        k[0] += 1
+        us.append(np.array(ctrl._u_prev, float))
+        sols.append(ctrl.last_solution)
+        return a
+
+    ctrl._solve = _solve
+    ep = rollout(env, ctrl, seed=seed)
+    return np.array(us), sols, ep
+
+
+@pytest.mark.parametrize(
+    "name, seed, kwargs, fail_at",
+    [
+        ("mpc", 0, {}, ()),
+        ("mpc", 1001, {"scenario": "random", "param_randomization": 0.2, "sensor_noise": 1.0}, ()),
+        ("mpc-paper", 1012, {"scenario": "random"}, (60, 61, 62, 63, 64, 65, 200)),
+        ("ars-mpc", 0, {}, (100, 101)),
+    ],
+)
+def test_fused_sample_equals_the_python_path(name, seed, kwargs, fail_at):
+    """TruckMPC.FUSED (θ and the condensed QP's vectors compiled, DAQP, compiled action) gives
+    the Python path's closed loop: the same float32 actions, the MPC inputs and every
+    last_solution (plan, predicted outputs, slack, cost) to rounding, the same counters, with
+    forced solver failures included (the plan shifted, then held: LinearMPC's fallback)."""
+    runs = {}
+    for fused in (True, False):
+        ctrl = make(name, "TruckRollover-v0")
+        ctrl.FUSED = fused
+        runs[fused] = (
+            *_closed_loop(ctrl, gym.make("TruckRollover-v0", **kwargs), seed, fail_at),
+            ctrl,
+        )
+        assert (ctrl._qb is not None) == fused
+    (uf, sf, ef, cf), (up, sp, ep, cp) = runs[True], runs[False]
+    assert uf.shape == up.shape and np.max(np.abs(uf - up)) <= 1e-12
+    for j in range(3):
+        assert np.array_equal(ef.trajectory[f"action_{j}"], ep.trajectory[f"action_{j}"])
+    for a, b in zip(sf, sp, strict=True):
+        assert a.status == b.status and a.used_fallback == b.used_fallback
+        assert np.max(np.abs(a.U - b.U)) <= 1e-12
+        assert np.max(np.abs(a.Y_pred - b.Y_pred)) <= 1e-9
+        assert np.max(np.abs(a.slack - b.slack)) <= 1e-9
+        assert abs(a.cost - b.cost) <= 1e-9 * max(1.0, abs(b.cost))
+    s_f, s_p = cf.stats(), cp.stats()
+    for key in ("qp_n_solves", "qp_n_fallback", "qp_iterations_max"):
+        assert s_f[key] == s_p[key], key
+    assert s_f["qp_n_fallback"] == len(fail_at)

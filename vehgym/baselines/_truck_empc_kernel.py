@@ -36,7 +36,15 @@ import numpy as np
 
 from ._point_location import I_QPLAST, law_za, locate_step
 
-__all__ = ["FusedBuffers", "truck_empc_step", "truck_empc_finish", "signal_table"]
+__all__ = [
+    "FusedBuffers",
+    "QPBuffers",
+    "truck_empc_step",
+    "truck_empc_finish",
+    "truck_mpc_vectors",
+    "truck_mpc_finish",
+    "signal_table",
+]
 
 # ci entries
 (
@@ -255,15 +263,9 @@ def _to_action(u, obs, row, tab, fb, ci, act):
 
 
 @numba.njit(cache=True)
-def truck_empc_step(
-    obs, row, tab, fb, ci, act, ist, lw, lf, li, lay, max_walk, tol, max_tests
-):  # pragma: no cover - compiled (covered through TruckEMPC)
-    """One sample: observation → state (→ Kalman update) → θ → point location → u → action.
-
-    Returns the region (≥ 0: ``act`` holds the action, the state is advanced) or -1: no stored
-    region found by the bounded location; θ is in ``fb`` (``FusedBuffers.theta``), b(θ) in the
-    law's work buffer, and the caller answers (the law's QP) and calls
-    :func:`truck_empc_finish`."""
+def _theta_of(obs, row, tab, fb, ci):  # pragma: no cover - compiled
+    """The sample's first half: observation → state (→ Kalman update) → θ in ``fb``'s θ block
+    (TruckMPC.estimate + qp_arguments + pack_theta)."""
     nx, nw, ny, nu = ci[C_NX], ci[C_NW], ci[C_NY], ci[C_NU]
     Hp = ci[C_HP]
     s0 = ci[C_SCAL]
@@ -356,6 +358,22 @@ def truck_empc_step(
     o += 2 * nu
     for q in range(nw):
         th[o + q] = fb[ci[C_Z] + nx + q]
+
+
+@numba.njit(cache=True)
+def truck_empc_step(
+    obs, row, tab, fb, ci, act, ist, lw, lf, li, lay, max_walk, tol, max_tests
+):  # pragma: no cover - compiled (covered through TruckEMPC)
+    """One sample: observation → state (→ Kalman update) → θ → point location → u → action.
+
+    Returns the region (≥ 0: ``act`` holds the action, the state is advanced) or -1: no stored
+    region found by the bounded location; θ is in ``fb`` (``FusedBuffers.theta``), b(θ) in the
+    law's work buffer, and the caller answers (the law's QP) and calls
+    :func:`truck_empc_finish`."""
+    _theta_of(obs, row, tab, fb, ci)
+    nu = ci[C_NU]
+    up = ci[C_UPREV]
+    th = fb[ci[C_THETA] : ci[C_THETA] + ci[C_DIM]]
     j = locate_step(th, ist, lw, lf, li, lay, max_walk, tol, max_tests)
     if j < 0:
         return j
@@ -373,3 +391,266 @@ def truck_empc_step(
 def truck_empc_finish(u, obs, row, tab, fb, ci, act):  # pragma: no cover - compiled
     """The action from the input ``u`` the caller found after a miss (as the step's end)."""
     _to_action(u, obs, row, tab, fb, ci, act)
+
+
+# ---------------------------------------------------------------- the implicit MPC's sample
+# ``mpc`` / ``ars-mpc`` / ``mpc-paper`` (DAQP): the same θ as above (Kalman update, previews,
+# bounds), then the condensed QP's vectors f, l, u (LinearMPC._qp_vectors for the truck's
+# references and disturbance preview) in one compiled call; DAQP solves in Python (its
+# persistent, hot-started model); a second call turns the solution into the action.
+
+# qi entries (sizes, flags, offsets into qf)
+(
+    Q_NDU,
+    Q_N,
+    Q_HC,
+    Q_NYP,
+    Q_NTH,
+    Q_ND,
+    Q_NLO,
+    Q_NHI,
+    Q_SLU,
+    Q_SLLO,
+    Q_SLHI,
+    Q_KU,
+    Q_W,
+    Q_GE,
+    Q_KQ,
+    Q_KUM,
+    Q_UREF,
+    Q_GLTR,
+    Q_YLO,
+    Q_YHI,
+    Q_DMIN,
+    Q_DMAX,
+    Q_F,
+    Q_L,
+    Q_U,
+    Q_YFREE,
+    Q_E,
+    Q_THL,
+    Q_UPL,
+    Q_WV,
+    Q_BIG,
+    Q_LOIDX,
+    Q_HIIDX,
+    Q_SIZE,
+) = range(34)
+
+
+class QPBuffers:
+    """The condensed QP's constant data and per-sample vectors for :func:`truck_mpc_vectors`.
+
+    Args:
+        ctrl: a reset :class:`~vehgym.baselines.truck_mpc.TruckMPC` whose ``mpc`` is a
+            :class:`~vehgym.baselines.linear_mpc.LinearMPC` with the DAQP backend, no terminal
+            set, outputs [Y, LTR, ψ̇] (the truck design).
+
+    ``f``, ``l``, ``u`` are views (contiguous) handed to DAQP; ``plan`` the (Hc, nu) plan.
+    The matrices are LinearMPC's own (``_W``, ``_ge``, ``_Kq``, ``_Ku``; copied once per
+    episode into one buffer), so the vectors are its ``_qp_vectors``' to rounding.
+    """
+
+    def __init__(self, ctrl) -> None:
+        from .linear_mpc import BIG_BOUND
+
+        m = ctrl.mpc
+        assert m is not None and m._F_T is None
+        nu, Hp, Hc, ny, nd = m._nu, m._Hp, m._Hc, m._ny, m._nd
+        n, n_du = m._n, m._n_du
+        ltr = np.asarray(ctrl._ltr_target, float) if ctrl.kf is not None else np.zeros(0)
+        ku = m._Ku is not None
+        uref = np.tile(m._u_ref_default, Hp) if m._Rubar is not None else np.zeros(Hp * nu)
+        blocks = [
+            ("W", np.ravel(m._W)),
+            ("ge", m._ge),
+            ("Kq", np.ravel(m._Kq)),
+            ("Ku", np.ravel(m._Ku) if ku else np.zeros(0)),
+            ("uref", uref),
+            ("gltr", ltr),
+            ("ylo", m._ylo_default),
+            ("yhi", m._yhi_default),
+            ("dmin", np.ravel(m._dmin_tol)),
+            ("dmax", np.ravel(m._dmax_tol)),
+            ("f", m._f_tmpl),
+            ("l", m._l_tmpl),
+            ("u", m._u_tmpl),
+            ("yfree", np.zeros(Hp * ny)),
+            ("e", np.zeros(Hp * ny)),
+            ("thl", np.zeros(m._W.shape[1])),
+            ("plan", np.zeros(Hc * nu)),
+            ("wv", np.zeros(Hp * nu)),
+        ]
+        offs, o = {}, 0
+        for name, a in blocks:
+            offs[name] = o
+            o += -(-max(a.size, 1) // 8) * 8
+        qf = np.zeros(o)
+        for name, a in blocks:
+            qf[offs[name] : offs[name] + a.size] = a
+        lo, hi = np.asarray(m._lo_idx, np.int64), np.asarray(m._hi_idx, np.int64)
+        qi = np.zeros(Q_SIZE + lo.size + hi.size, dtype=np.int64)
+        qi[[Q_NDU, Q_N, Q_HC, Q_NYP, Q_NTH, Q_ND, Q_NLO, Q_NHI]] = [
+            n_du,
+            n,
+            Hc,
+            Hp * ny,
+            m._W.shape[1],
+            nd,
+            lo.size,
+            hi.size,
+        ]
+        qi[Q_SLU], qi[Q_SLLO], qi[Q_SLHI] = m._sl_u.start, m._sl_lo.start, m._sl_hi.start
+        qi[Q_KU] = ku
+        for c, name in zip(
+            range(Q_W, Q_WV + 1),
+            ("W", "ge", "Kq", "Ku", "uref", "gltr", "ylo", "yhi", "dmin", "dmax", "f", "l", "u")
+            + ("yfree", "e", "thl", "plan", "wv"),
+            strict=True,
+        ):
+            qi[c] = offs[name]
+        assert ny == 3 and BIG_BOUND > 0  # outputs [Y, LTR, ψ̇] (TruckMPC._design_model)
+        qi[Q_BIG] = int(BIG_BOUND)
+        qi[Q_LOIDX] = Q_SIZE
+        qi[Q_HIIDX] = Q_SIZE + lo.size
+        qi[Q_SIZE : Q_SIZE + lo.size] = lo
+        qi[Q_SIZE + lo.size :] = hi
+        self.qf, self.qi = qf, qi
+        self.f = qf[offs["f"] : offs["f"] + n]
+        self.l = qf[offs["l"] : offs["l"] + m._l_tmpl.size]
+        self.u = qf[offs["u"] : offs["u"] + m._u_tmpl.size]
+        self.yfree = qf[offs["yfree"] : offs["yfree"] + Hp * ny]
+        self.e = qf[offs["e"] : offs["e"] + Hp * ny]
+        self.plan = qf[offs["plan"] : offs["plan"] + Hc * nu].reshape(Hc, nu)
+
+
+@numba.njit(cache=True)
+def truck_mpc_vectors(obs, row, tab, fb, ci, qf, qi):  # pragma: no cover - compiled
+    """One sample's QP: θ (:func:`_theta_of`), then f, l, u of the condensed QP into ``qf``
+    (LinearMPC._parameters + _input_bounds + _qp_vectors with TruckMPC.references and
+    d_preview, operation for operation but the dot products' summation order).  Returns 1, or
+    0 if θ is not finite (the caller takes the Python path, which raises on it)."""
+    _theta_of(obs, row, tab, fb, ci)
+    nx, nw, nu = ci[C_NX], ci[C_NW], ci[C_NU]
+    Hp = ci[C_HP]
+    th = fb[ci[C_THETA] : ci[C_THETA] + ci[C_DIM]]
+    for q in range(th.shape[0]):
+        if not math.isfinite(th[q]):
+            return 0
+    o_up = nx
+    o_yr = nx + nu
+    o_df = o_yr + Hp
+    o_lo = o_df + Hp
+    o_hi = o_lo + nu
+    o_w = o_hi + nu
+    n_du, nyp, nth, nd = qi[Q_NDU], qi[Q_NYP], qi[Q_NTH], qi[Q_ND]
+    big = float(qi[Q_BIG])
+    # θ_lin = [x0, u_prev, d[0..Hp]] with d[k] = [δ_f[k], ŵ] and d[Hp] = d[Hp-1]
+    thl = qf[qi[Q_THL] : qi[Q_THL] + nth]
+    for q in range(nx + nu):
+        thl[q] = th[q]
+    for k in range(Hp + 1):
+        kk = k if k < Hp else Hp - 1
+        b = nx + nu + k * nd
+        thl[b] = th[o_df + kk]
+        for q in range(nw):
+            thl[b + 1 + q] = th[o_w + q]
+    # Yfree = W θ_lin + ge; E = Yfree - r with r[k] = [Y_ref[k], LTR target[k], 0]
+    yf = qf[qi[Q_YFREE] : qi[Q_YFREE] + nyp]
+    e = qf[qi[Q_E] : qi[Q_E] + nyp]
+    W0, ge = qi[Q_W], qi[Q_GE]
+    for r in range(nyp):
+        acc = 0.0
+        base = W0 + r * nth
+        for c in range(nth):
+            acc += qf[base + c] * thl[c]
+        yf[r] = acc + qf[ge + r]
+    wdot = 0.0
+    g = qi[Q_GLTR]
+    if nw:
+        for q in range(nw):
+            wdot += qf[g + 1 + q] * th[o_w + q]
+    for k in range(Hp):
+        e[3 * k] = yf[3 * k] - th[o_yr + k]
+        if nw:
+            dfn = th[o_df + k + 1] if k < Hp - 1 else th[o_df + Hp - 1]
+            e[3 * k + 1] = yf[3 * k + 1] - (qf[g] * dfn + wdot)
+        else:
+            e[3 * k + 1] = yf[3 * k + 1] - 0.0
+        e[3 * k + 2] = yf[3 * k + 2] - 0.0
+    # f[:n_du] = Kq E (+ Ku (1 ⊗ u_prev - U_ref))
+    f = qf[qi[Q_F] : qi[Q_F] + qi[Q_N]]
+    Kq = qi[Q_KQ]
+    wv = qf[qi[Q_WV] : qi[Q_WV] + Hp * nu]
+    if qi[Q_KU]:
+        ur = qi[Q_UREF]
+        for k in range(Hp):
+            for q in range(nu):
+                wv[k * nu + q] = th[o_up + q] - qf[ur + k * nu + q]
+    Ku = qi[Q_KUM]
+    for i in range(n_du):
+        acc = 0.0
+        base = Kq + i * nyp
+        for r in range(nyp):
+            acc += qf[base + r] * e[r]
+        if qi[Q_KU]:
+            acc2 = 0.0
+            base = Ku + i * Hp * nu
+            for r in range(Hp * nu):
+                acc2 += qf[base + r] * wv[r]
+            acc = acc + acc2
+        f[i] = acc
+    # l, u: input rows (ulo - u_prev per step of Hc), output rows (bounds - Yfree, clipped)
+    lv = qf[qi[Q_L] :]
+    uv = qf[qi[Q_U] :]
+    su = qi[Q_SLU]
+    for k in range(qi[Q_HC]):
+        for q in range(nu):
+            lo = min(max(th[o_lo + q], -big), big)
+            hi = min(max(th[o_hi + q], -big), big)
+            lv[su + k * nu + q] = lo - th[o_up + q]
+            uv[su + k * nu + q] = hi - th[o_up + q]
+    lo_i, hi_i = qi[Q_LOIDX], qi[Q_HIIDX]
+    slo, shi = qi[Q_SLLO], qi[Q_SLHI]
+    ylo, yhi = qi[Q_YLO], qi[Q_YHI]
+    for t in range(qi[Q_NLO]):
+        lv[slo + t] = max(min(qf[ylo + t] - yf[qi[lo_i + t]], big), -big)
+    for t in range(qi[Q_NHI]):
+        uv[shi + t] = max(min(qf[yhi + t] - yf[qi[hi_i + t]], big), -big)
+    return 1
+
+
+@numba.njit(cache=True)
+def truck_mpc_finish(x, obs, row, tab, fb, ci, act, qf, qi):  # pragma: no cover - compiled
+    """The plan U = u_prev + cumsum(ΔU) of the QP solution ``x`` into ``qf``'s plan; if it
+    keeps the amplitude and rate bounds (LinearMPC._project_plan's test) the action from
+    u0 = U[0] (:func:`_to_action`) and 1, else 0 (the caller projects, Python)."""
+    nx, nu = ci[C_NX], ci[C_NU]
+    Hp = ci[C_HP]
+    th = fb[ci[C_THETA] : ci[C_THETA] + ci[C_DIM]]
+    o_up = nx
+    o_lo = nx + nu + 2 * Hp
+    o_hi = o_lo + nu
+    big = float(qi[Q_BIG])
+    Hc = qi[Q_HC]
+    plan = qf[qi[Q_UPL] : qi[Q_UPL] + Hc * nu]
+    dmin, dmax = qi[Q_DMIN], qi[Q_DMAX]
+    ok = True
+    for q in range(nu):
+        cs = 0.0
+        lo = min(max(th[o_lo + q], -big), big)
+        hi = min(max(th[o_hi + q], -big), big)
+        for k in range(Hc):
+            d = x[k * nu + q]
+            cs += d
+            v = th[o_up + q] + cs
+            plan[k * nu + q] = v
+            if v < lo or v > hi or d < qf[dmin + k * nu + q] or d > qf[dmax + k * nu + q]:
+                ok = False
+    if not ok:
+        return 0
+    u = fb[ci[C_U] : ci[C_U] + nu]
+    for q in range(nu):
+        u[q] = plan[q]
+    _to_action(u, obs, row, tab, fb, ci, act)
+    return 1

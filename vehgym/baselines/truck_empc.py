@@ -454,6 +454,7 @@ class TruckEMPC(TruckMPC):
         assert self.law is not None
         u0 = TruckMPC.solve_qp(self, args)
         sol = self.last_solution
+        assert sol is not None  # solve_qp just set it
         dU = np.diff(sol.U, axis=0, prepend=np.asarray(args["u_prev"], float)[None, :])
         z = np.concatenate([dU.ravel(), sol.slack])
         self.law.anchor(theta, active_set_of(self.law.qp, theta, z))

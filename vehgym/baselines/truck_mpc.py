@@ -28,7 +28,9 @@ single rear wheel whose braking opposes the yaw rate, as T_b = 2|M_z| r_w / t_w.
 from __future__ import annotations
 
 import copy
+import logging
 import math
+import time
 from dataclasses import dataclass, replace
 from typing import Any, Literal
 
@@ -36,8 +38,20 @@ import numpy as np
 
 from ..control.estimators import SteadyStateKalman
 from ..models.truck_linear import linear_truck_model, load_inputs
+from . import _truck_empc_kernel as _fused
 from .base import Controller
-from .linear_mpc import LinearModel, LinearMPC, MPCConfig, discretize
+from .linear_mpc import (
+    BIG_BOUND,
+    LinearModel,
+    LinearMPC,
+    MPCConfig,
+    MPCSolution,
+    _DAQPBackend,
+    _QPResult,
+    discretize,
+)
+
+logger = logging.getLogger(__name__)
 
 __all__ = [
     "TruckEstimatorDesign",
@@ -152,6 +166,26 @@ class TruckMPC(Controller):
     env_ids = ("TruckRollover-v0",)
     needs_reset_env = True  # the prediction model is built at the scenario's speed
     lazy_qp = False  # True: condense the QP only when a solve needs it (the explicit MPC)
+    #: The implicit MPC's sample in two compiled calls around DAQP
+    #: (:func:`~vehgym.baselines._truck_empc_kernel.truck_mpc_vectors`: Kalman update, θ, the
+    #: condensed QP's f, l, u on preallocated buffers; DAQP's persistent hot-started model;
+    #: :func:`~vehgym.baselines._truck_empc_kernel.truck_mpc_finish`: plan, bound check,
+    #: brake gating, action).  False: the Python path (TruckMPC.estimate → qp_arguments →
+    #: LinearMPC.solve → to_action; the same closed loop to rounding, tested).  Only for the
+    #: DAQP backend and this class's own methods (a subclass that overrides one of
+    #: :data:`_FUSED_METHODS`, or an instance that overrides ``solve_qp``, runs the Python path).
+    FUSED = True
+    _FUSED_METHODS = (
+        "_solve",
+        "solve_qp",
+        "qp_arguments",
+        "estimate",
+        "to_action",
+        "references",
+        "d_preview",
+        "state_from_obs",
+        "brake_command",
+    )
 
     def __init__(self, design: TruckMPCDesign | None = None, name: str = "mpc") -> None:
         super().__init__()
@@ -161,6 +195,23 @@ class TruckMPC(Controller):
         self._mpc_spec: tuple[LinearModel, MPCConfig] | None = None
         self.kf: SteadyStateKalman | None = None
         self._key: tuple[Any, ...] | None = None
+        self._fz: _fused.FusedBuffers | None = None
+        self._qb: _fused.QPBuffers | None = None
+        self._last_sol: MPCSolution | None = None
+        self._fast_last: tuple | None = None  # the last fused solve, for last_solution
+
+    @property
+    def last_solution(self) -> MPCSolution | None:
+        """The last implicit solve's :class:`MPCSolution` (on the fused path built on first
+        access from that solve's buffers: predicted outputs, slack, cost)."""
+        if self._fast_last is not None:
+            self._last_sol = self._fused_solution(*self._fast_last)
+            self._fast_last = None
+        return self._last_sol
+
+    @last_solution.setter
+    def last_solution(self, value: MPCSolution | None) -> None:
+        self._last_sol, self._fast_last = value, None
 
     @property
     def mpc(self) -> LinearMPC | None:
@@ -292,6 +343,34 @@ class TruckMPC(Controller):
         self._x_est: np.ndarray | None = None
         self._w_est = np.zeros(self.kf.nw if self.kf is not None else 0)
         self._kf_started = False
+        self._qb = None
+        self.last_solution = None
+        if not self.lazy_qp:
+            self._fz = None
+            if self._fusable():
+                self._fz = self._fused_buffers()
+                self._qb = _fused.QPBuffers(self)
+                if not _fused_warmed:
+                    _warm_fused(self._fz, self._qb)
+
+    def _fusable(self) -> bool:
+        """The fused sample applies: DAQP, no overridden method, a scenario to tabulate."""
+        if not self.FUSED or self.env.scenario is None or "solve_qp" in self.__dict__:
+            return False
+        if any(getattr(type(self), k) is not getattr(TruckMPC, k) for k in self._FUSED_METHODS):
+            return False
+        return self.mpc is not None and isinstance(self.mpc._backend, _DAQPBackend)
+
+    def _fused_buffers(self) -> _fused.FusedBuffers:
+        """The episode's fused-kernel buffers; the controller's state attributes become views
+        of them (u_prev, ŵ, the filter state)."""
+        u = self.env
+        steps = int(round(u.scenario.duration / u.dt))
+        fz = _fused.FusedBuffers(self, steps // self._every + 2)
+        self._u_prev, self._w_est = fz.u_prev, fz.w
+        if self.kf is not None:
+            self.kf._z = fz.z
+        return fz
 
     # ------------------------------------------------------------------ control law
     def state_from_obs(self, obs: np.ndarray) -> np.ndarray:
@@ -434,8 +513,106 @@ class TruckMPC(Controller):
         return a
 
     def _solve(self, obs: np.ndarray) -> np.ndarray:
+        if self._qb is not None:
+            return self._solve_fused(obs, self._qb)
         self.estimate(obs)
         return self.to_action(self.solve_qp(self.qp_arguments(obs)), obs)
+
+    def _solve_fused(self, obs: np.ndarray, qb: _fused.QPBuffers) -> np.ndarray:
+        """One sample on the fused path (:attr:`FUSED`): LinearMPC.solve's steps, counters and
+        fallback (the plan shifted, then held) with the vector work compiled."""
+        fz, mpc = self._fz, self._mpc
+        assert fz is not None and mpc is not None
+        k = self.env._k
+        s = k // self._every
+        tab = fz.tab
+        if k % self._every or s >= tab.shape[0]:  # off the sample grid
+            tab, s = fz.table_at(np.array([k])), 0
+        t0 = time.perf_counter()
+        if not _fused.truck_mpc_vectors(obs, s, tab, fz.fb, fz.ci, qb.qf, qb.qi):
+            raise ValueError(f"{self.name}: the MPC parameters (state estimate) contain NaN or inf")
+        if self.kf is not None and self._x_est is None:
+            self._x_est = fz.x
+        try:
+            res = mpc._backend.solve(qb.f, qb.l, qb.u, None)
+        except Exception as exc:  # as LinearMPC.solve: the loop must not die on a solver bug
+            logger.debug("QP backend raised %r", exc)
+            res = _QPResult(x=None, status="solver_error", ok=False, iterations=0, time_s=math.nan)
+        if res.ok and (res.x is None or res.x.shape != (mpc._n,) or not np.isfinite(res.x).all()):
+            res.ok, res.status = False, "nan_solution"
+        U: np.ndarray = qb.plan
+        if res.ok:
+            assert res.x is not None
+            mpc._z_prev = res.x
+            if not _fused.truck_mpc_finish(res.x, obs, s, tab, fz.fb, fz.ci, fz.act, qb.qf, qb.qi):
+                # a solver-tolerance overshoot of a hard bound: LinearMPC's projection
+                up, ulo, uhi = self._fused_bounds()
+                U, _ = mpc._project_plan(qb.plan.copy(), up, ulo, uhi)
+                self._fused_action(U[0], obs, s, tab)
+            mpc._plan, mpc._plan_age = U, 0
+        else:
+            up, ulo, uhi = self._fused_bounds()
+            U = mpc._fallback_plan(up, ulo, uhi)
+            mpc._z_prev = None
+            mpc._backend.reset()
+            if not mpc._warned:
+                logging.getLogger("vehgym.baselines.linear_mpc").warning(
+                    "LinearMPC: QP %s, using fallback plan (logged once)", res.status
+                )
+                mpc._warned = True
+            self._fused_action(U[0], obs, s, tab)
+        dt = time.perf_counter() - t0
+        mpc._n_solves += 1
+        mpc._n_fallback += int(not res.ok)
+        mpc._times.append(dt)
+        mpc._status[res.status] += 1
+        mpc._iter_max = max(mpc._iter_max, res.iterations)
+        self._fast_last = (res, U, dt)
+        return fz.act.copy()
+
+    def _fused_bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(u_prev, u_min, u_max) of the current sample from the fused θ, in LinearMPC's
+        per-step (Hc, nu) form, clipped to ±BIG_BOUND (LinearMPC._input_bounds)."""
+        assert self._fz is not None and self._mpc is not None
+        th, nu, Hp, Hc = self._fz.theta, self._nu, self.design.Hp, self._mpc._Hc
+        o = 6 + nu + 2 * Hp
+        lo = np.clip(np.broadcast_to(th[o : o + nu], (Hc, nu)), -BIG_BOUND, BIG_BOUND)
+        hi = np.clip(np.broadcast_to(th[o + nu : o + 2 * nu], (Hc, nu)), -BIG_BOUND, BIG_BOUND)
+        return th[6 : 6 + nu].copy(), lo, hi
+
+    def _fused_action(self, u0: np.ndarray, obs: np.ndarray, s: int, tab: np.ndarray) -> None:
+        assert self._fz is not None
+        fz = self._fz
+        u = np.ascontiguousarray(u0, dtype=np.float64)
+        _fused.truck_empc_finish(u, obs, s, tab, fz.fb, fz.ci, fz.act)
+
+    def _fused_solution(self, res: _QPResult, U: np.ndarray, dt: float) -> MPCSolution:
+        """MPCSolution of a fused solve (what LinearMPC.solve returns), from its buffers."""
+        assert self._qb is not None and self._mpc is not None
+        qb, mpc = self._qb, self._mpc
+        assert self._fz is not None
+        up = self._fz.theta[6 : 6 + self._nu].copy()
+        U = np.array(U, dtype=float)
+        dU = np.diff(U, axis=0, prepend=up[None, :])
+        Yvec = qb.yfree + mpc._Su @ dU.ravel()
+        slack = mpc._slack_of(Yvec, mpc._ylo_default, mpc._yhi_default)
+        E = qb.e
+        c0 = float(E @ (mpc._Qbar @ E))
+        if mpc._Ku is not None and mpc._Rubar is not None:
+            w = np.tile(up, mpc._Hp) - np.tile(mpc._u_ref_default, mpc._Hp)
+            c0 += float(w @ (mpc._Rubar @ w))
+        return MPCSolution(
+            u0=U[0].copy(),
+            U=U,
+            Y_pred=Yvec.reshape(mpc._Hp, mpc._ny),
+            slack=slack,
+            status=res.status,
+            solve_time_s=dt,
+            qp_time_s=res.time_s,
+            iterations=res.iterations,
+            used_fallback=not res.ok,
+            cost=mpc._cost(dU.ravel(), slack, qb.f, c0),
+        )
 
     def brake_command(self, rho: np.ndarray, yaw_rate: float, vx: float) -> np.ndarray:
         """Eqs. 28–29: one-side rear braking from the MPC's forces, gated by yaw rate."""
@@ -458,6 +635,21 @@ class TruckMPC(Controller):
                 if isinstance(v, (int, float)):
                     s[f"qp_{k}"] = float(v)
         return s
+
+
+_fused_warmed: list[bool] = []
+
+
+def _warm_fused(fz: _fused.FusedBuffers, qb: _fused.QPBuffers) -> None:
+    """Run the fused kernels once on copies (numba loads its cache at a signature's first call,
+    ~20 ms that would otherwise land in the first timed solve)."""
+    obs = np.zeros(fz.ci.max() + 1)
+    obs[fz.ci[_fused.C_IVX]] = 10.0
+    fb, act, tab, qf = fz.fb.copy(), fz.act.copy(), fz.tab.copy(), qb.qf.copy()
+    _fused.truck_mpc_vectors(obs, 0, tab, fb, fz.ci, qf, qb.qi)
+    _fused.truck_mpc_finish(np.zeros(qb.f.size), obs, 0, tab, fb, fz.ci, act, qf, qb.qi)
+    _fused.truck_empc_finish(np.zeros(fz.u_prev.size), obs, 0, tab, fb, fz.ci, act)
+    _fused_warmed.append(True)
 
 
 def _ltr_target_gain(A: np.ndarray, b_dr: np.ndarray, Bdist: np.ndarray, c_ltr: np.ndarray):

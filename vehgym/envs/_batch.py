@@ -220,19 +220,28 @@ class RowEnvBatch:
         raise NotImplementedError
 
     # ------------------------------------------------------------------ BatchCore
+    def _reset_info_column(self, env: Any, info: dict[str, Any]) -> Any:
+        """The info columns (in :attr:`info_keys` order) of sub-env ``env`` just reset, whose
+        reset returned ``info`` (NaN for a key it does not report).  Envs whose single env keeps
+        its reset info as the kernel's column array return that array (no dict lookups)."""
+        return [info.get(k, np.nan) for k in self.info_keys]
+
     def reset_rows(
         self, rows: np.ndarray, seeds: Sequence[int | None], options: dict | None
     ) -> None:
-        for i, seed in zip(rows, seeds, strict=True):
-            env = self._envs[i]
+        info_t, obs_t, envs, table = self._info_t, self._obs, self._envs, self._rows
+        for i, seed in zip(np.asarray(rows).tolist(), seeds, strict=True):
+            env = envs[i]
             obs, info = env.reset(seed=seed, options=options)
-            self._rows.copy_row(i, env._rows, 0)
-            self._obs[i] = obs
-            self._info_t[:, i] = [info.get(k, np.nan) for k in self.info_keys]
-            self._ended[i] = False
+            table.copy_row(i, env._rows, 0)
+            obs_t[i] = obs
+            info_t[:, i] = self._reset_info_column(env, info)
+        self._ended[rows] = False
 
     def step_rows(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
-        obs, info, reward, terminated, truncated = self._kernel(actions, rows.astype(np.int64))
+        obs, info, reward, terminated, truncated = self._kernel(
+            actions, rows.astype(np.int64, copy=False)
+        )
         if self._time_limit is not None:
             # gym.make's TimeLimit: truncated once the episode has this many steps, whether or
             # not the step also terminated (the env's own scenario-end truncation is in-kernel)
@@ -319,6 +328,8 @@ class BatchedVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._all_rows = np.arange(self.num_envs, dtype=np.int64)
+        self._has_masks = hasattr(core, "info_masks")
         self._started = False
         # per key tuple: (key -> column, interleaved key/_key names, columns absent at reset)
         self._layouts: dict[
@@ -357,19 +368,22 @@ class BatchedVectorEnv(VectorEnv):
         # every mask a row of one block (one allocation per step, not one per key: Platoon-v0
         # has ~70 keys, and per-key np.ones showed in the profile)
         masks = np.ones((len(keys), self.num_envs), dtype=bool)
-        partial = self.core.info_masks() if hasattr(self.core, "info_masks") else {}
+        partial = self.core.info_masks() if self._has_masks else {}
+        cleared = False  # whether some mask may have no True left
         for key, m in partial.items():
             c = index.get(key)
             if c is not None:
                 masks[c] = m
+                cleared = True
         if rows_reset is not None and rows_reset.size and late.size:
             # entries a freshly reset sub-env does not report
             masks[np.ix_(late, rows_reset)] = False
+            cleared = True
         # key, _key, key2, _key2, ... as SyncVectorEnv orders them; the pairs are zipped in C
         # (a Python loop over the keys was ~1/3 of this call at 40-80 keys)
         pairs = chain.from_iterable(zip(values.values(), masks, strict=True))
-        present = masks.any(axis=1)
-        if present.all():
+        present = masks.any(axis=1) if cleared else None
+        if present is None or present.all():
             return dict(zip(names, pairs, strict=True))
         # as SyncVectorEnv: a key only if some sub-env reports it
         return {
@@ -406,23 +420,29 @@ class BatchedVectorEnv(VectorEnv):
         a = check_batch_actions(
             self.core.env_id, actions, n, tuple(self.single_action_space.shape or ())
         )
-        reward = np.zeros(n, dtype=np.float64)
-        terminated = np.zeros(n, dtype=bool)
-        truncated = np.zeros(n, dtype=bool)
         mode = self.autoreset_mode
-        if mode == AutoresetMode.DISABLED and self._autoreset.any():
+        pending = self._autoreset.any()
+        if mode == AutoresetMode.DISABLED and pending:
             raise RuntimeError(
                 f"{self.core.env_id} (vector, autoreset disabled): sub-envs "
                 f"{np.flatnonzero(self._autoreset).tolist()} ended; reset them with "
                 "reset(options={'reset_mask': mask}) before stepping"
             )
-        to_reset = np.flatnonzero(self._autoreset) if mode == AutoresetMode.NEXT_STEP else None
-        active = np.flatnonzero(~self._autoreset) if to_reset is not None else np.arange(n)
-        if active.size:
-            r, te, tr = self.core.step_rows(a[active], active)
-            reward[active], terminated[active], truncated[active] = r, te, tr
-        if to_reset is not None and to_reset.size:
+        to_reset = None
+        if mode == AutoresetMode.NEXT_STEP and pending:
+            to_reset = np.flatnonzero(self._autoreset)
+            active = np.flatnonzero(~self._autoreset)
+            reward = np.zeros(n, dtype=np.float64)
+            terminated = np.zeros(n, dtype=bool)
+            truncated = np.zeros(n, dtype=bool)
+            if active.size:
+                r, te, tr = self.core.step_rows(a[active], active)
+                reward[active], terminated[active], truncated[active] = r, te, tr
             self._reset(to_reset, None)
+        else:
+            # every sub-env steps (the common step): the kernel's fresh output arrays are the
+            # step's, without zero-filled copies and fancy indexing
+            reward, terminated, truncated = self.core.step_rows(a, self._all_rows)
         done = terminated | truncated
         if mode == AutoresetMode.SAME_STEP and done.any():
             rows = np.flatnonzero(done)
@@ -439,7 +459,7 @@ class BatchedVectorEnv(VectorEnv):
             info["final_obs"], info["_final_obs"] = final_obs, done.copy()
             info["final_info"], info["_final_info"] = final_info, done.copy()
         else:
-            info = self._info_dict(to_reset if to_reset is not None and to_reset.size else None)
+            info = self._info_dict(to_reset)
         self._autoreset = done if mode != AutoresetMode.SAME_STEP else np.zeros(n, dtype=bool)
         return self.core.observations(), reward, terminated, truncated, info
 

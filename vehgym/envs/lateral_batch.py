@@ -38,6 +38,9 @@ class LateralTrackingBatch(RowEnvBatch):
     def _info_keys(self, env: LateralTrackingEnv) -> tuple[str, ...]:
         return INFO_KEYS
 
+    def _reset_info_column(self, env: LateralTrackingEnv, info: dict[str, Any]) -> np.ndarray:
+        return env._ib  # the reset's info columns, in INFO_KEYS order (its _observe at reset)
+
     def _kernel(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         return step_rows(self._rows, actions, rows, self._cfg, f"{ENV_ID} (vector)")
 

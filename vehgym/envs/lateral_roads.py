@@ -40,6 +40,7 @@ import numpy as np
 
 from ..models.lateral_params import GAMMA_RATE_MAX
 from ..models.road_path import RoadPath
+from ._draws import uniform
 
 __all__ = [
     "LateralScenario",
@@ -139,15 +140,16 @@ def random_scenario(
 ) -> LateralScenario:
     """Piecewise-constant curvature with |γ| ≤ ``curvature_scale · gamma_max`` (1/m), dwell 2–8 s.
 
-    Every draw comes from ``rng`` (the env's ``np_random``).
+    Every draw comes from ``rng`` (the env's ``np_random``; :func:`~vehgym.envs._draws.uniform`
+    is ``rng.uniform``, bit for bit, without its per-call overhead).
     """
     bound = curvature_scale * gamma_max
     times, values = [0.0], [0.0]
     t = 1.0
     while t < duration + _TAIL:
         times.append(t)
-        values.append(float(rng.uniform(-bound, bound)))
-        t += float(rng.uniform(2.0, 8.0))
+        values.append(uniform(rng, -bound, bound))
+        t += uniform(rng, 2.0, 8.0)
     path = RoadPath.piecewise_constant(
         [x * v_x for x in times], values, (duration + _TAIL) * v_x + v_x
     )
@@ -169,13 +171,13 @@ def random_clothoid_scenario(
     g, s_end = 0.0, (duration + _TAIL) * v_x + v_x
     s = v_x
     while s < s_end:
-        target = float(rng.uniform(-gamma_max, gamma_max))
-        rate = float(rng.uniform(0.5, 1.0)) * rate_max
+        target = uniform(rng, -gamma_max, gamma_max)
+        rate = uniform(rng, 0.5, 1.0) * rate_max
         L = abs(target - g) / rate
         if L > 0:
             segs.append((L, g, target))
             s += L
-        hold = float(rng.uniform(2.0, 8.0)) * v_x
+        hold = uniform(rng, 2.0, 8.0) * v_x
         segs.append((hold, target, target))
         s += hold
         g = target

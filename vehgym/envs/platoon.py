@@ -600,6 +600,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
         self._done = False
         obs, cols = observe_rows(self._rows, _ROW0, self._step_cfg)
         info = self._info(cols[0])  # before rendering: the frame shows its min_gap
+        self._reset_cols = cols[0]  # the vector env reads the reset info as this array
         if self.render_mode == "human":
             self.render()
         return obs[0], info

@@ -51,6 +51,9 @@ class PlatoonBatch(RowEnvBatch):
     def _info_keys(self, env: PlatoonEnv) -> tuple[str, ...]:
         return env._info_keys
 
+    def _reset_info_column(self, env: PlatoonEnv, info: dict[str, Any]) -> np.ndarray:
+        return env._reset_cols  # the reset's info columns, in env._info_keys order (platoon.reset)
+
     def _kernel(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         return step_rows(self._rows, actions, rows, self._cfg, f"{ENV_ID} (vector)")
 

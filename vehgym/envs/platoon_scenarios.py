@@ -56,6 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._draws import uniform
 from ._validation import Bound, bounds_table, check_bounds, check_choice, check_int
 
 __all__ = [
@@ -317,26 +318,28 @@ class PlatoonScenario:
         """
         check_bounds("PlatoonScenario.sample", {"difficulty": difficulty}, _DIFFICULTY_BOUND)
         d = float(difficulty)
-        tau = float(rng.uniform(0.1, 0.5))
-        mu = float(rng.uniform(0.4, 1.0))
-        if rng.uniform() < 0.5:
-            spacing, h, L = "constant", 0.0, float(rng.uniform(1.0, 5.0))
+        # _draws.uniform: rng.uniform bit for bit without its per-call overhead (each sub-env
+        # reset of a vector env makes ~15 of these draws); the array draws stay NumPy's
+        tau = uniform(rng, 0.1, 0.5)
+        mu = uniform(rng, 0.4, 1.0)
+        if uniform(rng, 0.0, 1.0) < 0.5:
+            spacing, h, L = "constant", 0.0, uniform(rng, 1.0, 5.0)
         else:
-            spacing, h, L = "timegap", float(rng.uniform(0.5, 1.5)), float(rng.uniform(2.0, 5.0))
-        v0 = float(rng.uniform(10.0, 30.0))
+            spacing, h, L = "timegap", uniform(rng, 0.5, 1.5), uniform(rng, 2.0, 5.0)
+        v0 = uniform(rng, 10.0, 30.0)
         nf = n_vehicles - 1
-        gap_offsets = tuple(float(g) for g in rng.uniform(-0.2, 0.2, nf) * (L + h * v0) * d)
-        speed_offsets = tuple(float(s) for s in rng.uniform(-1.0, 1.0, nf) * d)
+        gap_offsets = tuple((rng.uniform(-0.2, 0.2, nf) * (L + h * v0) * d).tolist())
+        speed_offsets = tuple((rng.uniform(-1.0, 1.0, nf) * d).tolist())
         segs = []
-        t = float(rng.uniform(0.0, 3.0))
+        t = uniform(rng, 0.0, 3.0)
         for _ in range(int(rng.integers(1, 5))):
-            segs.append((t, float(rng.uniform(-2.0, 1.5)) * d))
-            t += float(rng.uniform(1.0, 5.0))
+            segs.append((t, uniform(rng, -2.0, 1.5) * d))
+            t += uniform(rng, 1.0, 5.0)
             segs.append((t, 0.0))
-            t += float(rng.uniform(0.0, 2.0))
-        if rng.uniform() < 0.3:
-            tb = float(rng.uniform(2.0, 10.0))
-            decel = min(float(rng.uniform(0.6, 0.9)) * mu * 9.8, 8.0) * d
+            t += uniform(rng, 0.0, 2.0)
+        if uniform(rng, 0.0, 1.0) < 0.3:
+            tb = uniform(rng, 2.0, 10.0)
+            decel = min(uniform(rng, 0.6, 0.9) * mu * 9.8, 8.0) * d
             segs = [s for s in segs if s[0] < tb] + [(tb, -decel)]
         # merge equal times (keep the last) and sort
         merged: dict[float, float] = {}

@@ -493,6 +493,7 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
             self._max_steps,
         )
         obs, info = observe_rows(self._rows, _ROW0, self._step_cfg)
+        self._reset_cols = info[0]  # the vector env reads the reset info as this array
         self._done = False
         self._record_history()
         if self.render_mode == "human":

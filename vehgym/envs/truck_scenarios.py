@@ -26,6 +26,7 @@ import numpy as np
 
 from ..models.truck import wind_force_moment
 from ..models.truck_params import TruckParams
+from ._draws import pick, uniform
 from ._validation import Bound, bounds_table, check_bounds
 
 __all__ = ["TruckScenario", "SCENARIOS", "SCENARIO_BOUNDS", "SCENARIO_ENV_KWARGS", "make_scenario"]
@@ -142,21 +143,25 @@ class TruckScenario:
         ±[3, 10] m (random side) at [0.3, 2] s, ramp in [0, 2] s; wind speed in [0, 15] m/s
         toward ±Y from [0.5, 5] s; driver steer ±[3, 12]° from [1, 5] s, ramp in [0, 0.5] s.
         """
-        side = rng.choice([-1.0, 1.0])
+        # _draws: the same draws as rng.uniform / rng.choice, bit for bit, at ~1/3 and ~1/8 of
+        # their per-call cost (each sub-env reset of a vector env makes these 13 draws)
+        side = pick(rng, _SIGNS)
         return cls(
             name="random",
-            v0=float(rng.uniform(12.0, 18.0)),
-            mu=float(rng.uniform(0.8, 1.0)),
-            lane_offset=float(side * rng.uniform(3.0, 10.0)),
-            lane_change_time=float(rng.uniform(0.3, 2.0)),
-            lane_change_ramp=float(rng.uniform(0.0, 2.0)),
-            wind_speed=float(rng.choice([-1.0, 1.0]) * rng.uniform(0.0, 15.0)),
-            wind_onset=float(rng.uniform(0.5, 5.0)),
-            steer_deg=float(rng.choice([-1.0, 1.0]) * rng.uniform(3.0, 12.0)),
-            steer_onset=float(rng.uniform(1.0, 5.0)),
-            steer_ramp=float(rng.uniform(0.0, 0.5)),
+            v0=uniform(rng, 12.0, 18.0),
+            mu=uniform(rng, 0.8, 1.0),
+            lane_offset=side * uniform(rng, 3.0, 10.0),
+            lane_change_time=uniform(rng, 0.3, 2.0),
+            lane_change_ramp=uniform(rng, 0.0, 2.0),
+            wind_speed=pick(rng, _SIGNS) * uniform(rng, 0.0, 15.0),
+            wind_onset=uniform(rng, 0.5, 5.0),
+            steer_deg=pick(rng, _SIGNS) * uniform(rng, 3.0, 12.0),
+            steer_onset=uniform(rng, 1.0, 5.0),
+            steer_ramp=uniform(rng, 0.0, 0.5),
         )
 
+
+_SIGNS = (-1.0, 1.0)
 
 SCENARIOS = {
     "paper": TruckScenario(),

@@ -7,10 +7,11 @@ read it from one place.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import field, fields
 from typing import Any
 
-__all__ = ["documented", "field_names"]
+__all__ = ["documented", "field_names", "replaced"]
 
 
 def documented(default: Any, doc: str) -> Any:
@@ -28,3 +29,36 @@ def field_names(cls: type) -> tuple[str, ...]:
     if names is None:
         names = _FIELD_NAMES_CACHE[cls] = tuple(f.name for f in fields(cls))
     return names
+
+
+_PLAIN_CACHE: dict[type, bool] = {}
+
+
+def replaced(obj: Any, changes: dict[str, Any]) -> Any:
+    """``dataclasses.replace(obj, **changes)`` for a parameter dataclass, cheaper: the copy gets
+    ``obj``'s field values with ``changes`` applied, then its ``__post_init__`` (the validation)
+    runs, which is all ``replace`` does for a class whose fields are plain ``init`` fields.
+    ``dataclasses.replace`` rebuilds the keyword arguments of every field and calls the frozen
+    ``__init__`` (one ``object.__setattr__`` per field): ~2/3 of the cost of each env reset's
+    parameter copies.  Classes with other fields (``init=False``, ``InitVar``, no
+    ``__post_init__``) and changes that are not field names take ``dataclasses.replace``."""
+    cls = type(obj)
+    plain = _PLAIN_CACHE.get(cls)
+    if plain is None:
+        plain = _PLAIN_CACHE[cls] = (
+            dataclasses.is_dataclass(cls)
+            and hasattr(cls, "__post_init__")
+            and not hasattr(cls, "__slots__")
+            and all(f.init for f in fields(cls))
+            and len(fields(cls)) == len(cls.__dataclass_fields__)  # no InitVar / ClassVar
+        )
+    names = field_names(cls)
+    if not plain or not set(changes) <= set(names):
+        return dataclasses.replace(obj, **changes)
+    new = object.__new__(cls)
+    d = obj.__dict__
+    values = {n: d[n] for n in names}
+    values.update(changes)
+    new.__dict__.update(values)
+    new.__post_init__()
+    return new

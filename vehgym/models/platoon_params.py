@@ -24,6 +24,7 @@ import numpy as np
 
 from vehgym.models._provenance import documented as _p
 from vehgym.models._provenance import field_names as _field_names
+from vehgym.models._provenance import replaced as _replaced
 
 __all__ = ["PlatoonVehicleParams", "PACKED_ORDER", "PARAM_INDEX", "N_PARAMS"]
 
@@ -160,7 +161,7 @@ class PlatoonVehicleParams:
             raise ValueError(
                 f"unknown platoon vehicle parameter(s) {sorted(unknown)}; valid: {sorted(PARAM_INDEX)}"
             )
-        return dataclasses.replace(self, **changes)
+        return _replaced(self, changes)  # dataclasses.replace, cheaper (_provenance)
 
     def to_array(self) -> np.ndarray:
         """Packed float64 vector for the compiled kernel (order: :data:`PACKED_ORDER`)."""

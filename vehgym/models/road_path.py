@@ -39,6 +39,27 @@ class RoadPath:
     def __post_init__(self) -> None:
         if not self.segments:
             raise ValueError("RoadPath needs at least one segment")
+        # One array conversion and one compiled pass check and convert every segment (a random
+        # road's reset built its ~12 segments value by value in Python: ~16 µs of a ~70 µs
+        # reset); anything they do not accept goes through the per-segment checks for their
+        # messages.  Same float64 values as float(v) per value, the same running sum (numpy's
+        # cumsum is sequential) and quotients, so the same arrays bit for bit.
+        try:
+            a = np.array(self.segments, dtype=np.float64)
+        except (TypeError, ValueError):
+            a = None
+        ok, tab = (False, None) if a is None or a.ndim != 2 or a.shape[1] != 3 else _tables(a)
+        if not ok:
+            a = self._checked_segments()
+            ok, tab = _tables(a)
+        assert a is not None and tab is not None
+        object.__setattr__(self, "segments", tuple(map(tuple, a.tolist())))
+        # kernel arrays (rows of one block): segment starts s (m), curvature at the start
+        # (1/m), dγ/ds (1/m²); the last entry is a constant-curvature tail from the end to +inf
+        object.__setattr__(self, "_arrays", (tab[0], tab[1], tab[2]))
+
+    def _checked_segments(self) -> np.ndarray:
+        """The segments as an (m, 3) array, raising on the first invalid one."""
         segs = []
         for seg in self.segments:
             if len(seg) != 3:
@@ -47,16 +68,7 @@ class RoadPath:
             if not all(math.isfinite(v) for v in (L, k0, k1)) or L <= 0:
                 raise ValueError(f"segment needs finite values and length > 0, got {seg!r}")
             segs.append((L, k0, k1))
-        object.__setattr__(self, "segments", tuple(segs))
-        lengths = np.array([s[0] for s in segs])
-        s0 = np.concatenate([[0.0], np.cumsum(lengths)])
-        kstart = np.array([s[1] for s in segs])
-        dk = np.array([(s[2] - s[1]) / s[0] for s in segs])
-        # kernel arrays: the last entry is a constant-curvature tail from the end to +inf
-        seg_s = np.ascontiguousarray(s0)
-        seg_k = np.ascontiguousarray(np.concatenate([kstart, [segs[-1][2]]]))
-        seg_dk = np.ascontiguousarray(np.concatenate([dk, [0.0]]))
-        object.__setattr__(self, "_arrays", (seg_s, seg_k, seg_dk))
+        return np.array(segs, dtype=np.float64)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -66,14 +78,16 @@ class RoadPath:
         """Arcs: curvature ``values[i]`` on [breaks[i], breaks[i+1]) (breaks[0] = 0), up to ``length``."""
         b = np.asarray(breaks, dtype=float)
         v = np.asarray(values, dtype=float)
-        if b.shape != v.shape or b.ndim != 1 or b[0] != 0.0 or np.any(np.diff(b) <= 0):
+        # the increase and length checks and the segment table in one compiled pass (a random
+        # road's reset spent ~15 µs here in numpy calls on ~10 values)
+        bad = b.shape != v.shape or b.ndim != 1 or b[0] != 0.0
+        code, segs = (1, None) if bad else _arc_segments(b, v, float(length))
+        if code == 1:
             raise ValueError("breaks must start at 0, increase strictly and match values")
-        if length <= b[-1]:
+        if code == 2:
             raise ValueError(f"length {length} must exceed the last break {b[-1]}")
-        ends = np.concatenate([b[1:], [length]])
-        return cls(
-            tuple((float(e - s), float(k), float(k)) for s, e, k in zip(b, ends, v, strict=True))
-        )
+        assert segs is not None
+        return cls(tuple(map(tuple, segs.tolist())))
 
     @classmethod
     def from_samples(cls, s: np.ndarray, gamma: np.ndarray, **pose: float) -> RoadPath:
@@ -165,6 +179,48 @@ class RoadPath:
         th = float(self.heading(s))
         n = -e_y
         return x - n * math.sin(th), y + n * math.cos(th), th
+
+
+@numba.njit(cache=True)
+def _arc_segments(b, v, length):
+    """(0, segments (m, 3)) of arcs with curvature ``v[i]`` on [b[i], b[i+1]) (the last up to
+    ``length``), or (1, _) if ``b`` does not increase strictly, (2, _) if ``length`` does not
+    exceed ``b[-1]`` (the comparisons of ``np.diff(b) <= 0`` and ``length <= b[-1]``)."""
+    m = b.shape[0]
+    seg = np.empty((m, 3))
+    for i in range(m - 1):
+        if b[i + 1] - b[i] <= 0.0:
+            return 1, seg
+    if length <= b[m - 1]:
+        return 2, seg
+    for i in range(m):
+        end = b[i + 1] if i + 1 < m else length
+        seg[i, 0] = end - b[i]
+        seg[i, 1] = v[i]
+        seg[i, 2] = v[i]
+    return 0, seg
+
+
+@numba.njit(cache=True)
+def _tables(a):
+    """(all valid, kernel tables (3, m + 1)) of segments ``a`` (m, 3) = (length, γ_start,
+    γ_end): every value finite and every length > 0; rows s₀ (0 then the running sum of the
+    lengths), γ_start (then γ_end of the last segment), (γ_end − γ_start) / length (then 0)."""
+    m = a.shape[0]
+    tab = np.empty((3, m + 1))
+    s = 0.0
+    tab[0, 0] = 0.0
+    for i in range(m):
+        L, k0, k1 = a[i, 0], a[i, 1], a[i, 2]
+        if not (np.isfinite(L) and np.isfinite(k0) and np.isfinite(k1) and L > 0.0):
+            return False, tab
+        s += L
+        tab[0, i + 1] = s
+        tab[1, i] = k0
+        tab[2, i] = (k1 - k0) / L
+    tab[1, m] = a[m - 1, 2]
+    tab[2, m] = 0.0
+    return True, tab
 
 
 @numba.njit(cache=True)

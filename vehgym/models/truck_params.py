@@ -22,6 +22,7 @@ import numpy as np
 
 from vehgym.models._provenance import documented as _p
 from vehgym.models._provenance import field_names as _field_names
+from vehgym.models._provenance import replaced as _replaced
 
 __all__ = ["TruckParams", "PARAM_INDEX", "N_PARAMS"]
 
@@ -191,7 +192,7 @@ class TruckParams:
             raise ValueError(
                 f"unknown truck parameter(s) {sorted(unknown)}; valid: {sorted(PARAM_INDEX)}"
             )
-        return dataclasses.replace(self, **changes)
+        return _replaced(self, changes)  # dataclasses.replace, cheaper (_provenance)
 
     def to_array(self) -> np.ndarray:
         """Packed float64 vector for the compiled kernels (order: :data:`PACKED_ORDER`)."""

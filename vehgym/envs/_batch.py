@@ -329,7 +329,7 @@ class BatchedVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._all_rows = np.arange(self.num_envs, dtype=np.int64)
-        self._has_masks = hasattr(core, "info_masks")
+        self._info_masks = getattr(core, "info_masks", None)  # optional (BatchCore)
         self._started = False
         # per key tuple: (key -> column, interleaved key/_key names, columns absent at reset)
         self._layouts: dict[
@@ -368,7 +368,7 @@ class BatchedVectorEnv(VectorEnv):
         # every mask a row of one block (one allocation per step, not one per key: Platoon-v0
         # has ~70 keys, and per-key np.ones showed in the profile)
         masks = np.ones((len(keys), self.num_envs), dtype=bool)
-        partial = self.core.info_masks() if self._has_masks else {}
+        partial = self._info_masks() if self._info_masks is not None else {}
         cleared = False  # whether some mask may have no True left
         for key, m in partial.items():
             c = index.get(key)

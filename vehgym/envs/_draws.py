@@ -16,7 +16,7 @@ the *same* draws from the same stream position:
   with replacement, no ``p``): NumPy's ``choice`` draws the index as
   ``rng.integers(0, len(options), dtype=np.int64)``.  Also checked at import.
 
-``tests/test_vector_envs.py::test_fast_draws_match_numpy`` compares both against NumPy on
+``tests/test_reset_path.py::test_fast_draws_match_numpy`` compares both against NumPy on
 their own seeds, stream positions included.
 """
 

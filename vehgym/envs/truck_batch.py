@@ -38,7 +38,9 @@ class TruckRolloverBatch(RowEnvBatch):
         return INFO_KEYS
 
     def _reset_info_column(self, env: TruckRolloverEnv, info: dict[str, Any]) -> np.ndarray:
-        return env._reset_cols  # the reset's info columns, in INFO_KEYS order (truck_rollover.reset)
+        return (
+            env._reset_cols
+        )  # the reset's info columns, in INFO_KEYS order (truck_rollover.reset)
 
     def _kernel(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         out = step_rows(self._rows, actions, rows, self._cfg, f"{ENV_ID} (vector)")

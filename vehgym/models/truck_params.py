@@ -14,7 +14,6 @@ All values SI: kg, m, s, rad, N.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, fields
 

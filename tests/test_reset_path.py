@@ -1,0 +1,122 @@
+"""The cheaper reset path (issue 11) against independent references: NumPy's own generator for
+the scenario draws, plain-Python sums for the road tables, ``dataclasses.replace`` for the
+parameter copies.  Each would fail if the faster code drew, summed or copied differently."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from vehgym.envs import _draws
+from vehgym.models._provenance import replaced
+from vehgym.models.platoon_params import PlatoonVehicleParams
+from vehgym.models.road_path import RoadPath
+from vehgym.models.truck_params import TruckParams
+
+
+@pytest.mark.parametrize("seed", [0, 1, 12345])
+def test_fast_draws_match_numpy(seed):
+    # the fast paths are the ones in use on this build (the import-time check passed)
+    assert _draws.uniform is _draws._python_uniform and _draws.pick is _draws._index_pick
+    ref, fast = np.random.default_rng(seed), np.random.default_rng(seed)
+    ranges = [(-0.0025, 0.0025), (2.0, 8.0), (0.0, 1.0), (-1e4, 1e4), (3.0, 3.0 + 1e-12)]
+    for k in range(400):
+        lo, hi = ranges[k % len(ranges)]
+        a, b = float(ref.uniform(lo, hi)), _draws.uniform(fast, lo, hi)
+        assert a == b and type(b) is float
+        if k % 3 == 0:  # interleaved with choices, as the truck's scenario draw does
+            opts = (-1.0, 1.0) if k % 2 else ("x", "y", "z")
+            assert ref.choice(opts) == _draws.pick(fast, opts)
+        if k % 7 == 0:  # and with array draws, which stay NumPy's
+            assert np.array_equal(ref.uniform(-1, 1, 3), fast.uniform(-1, 1, 3))
+    assert ref.bit_generator.state == fast.bit_generator.state
+
+
+def _reference_tables(segs):
+    s, s0 = 0.0, [0.0]
+    for L, _, _ in segs:
+        s += L
+        s0.append(s)
+    k = [k0 for _, k0, _ in segs] + [segs[-1][2]]
+    dk = [(k1 - k0) / L for L, k0, k1 in segs] + [0.0]
+    return s0, k, dk
+
+
+def test_road_path_tables_equal_the_per_segment_sums():
+    rng = np.random.default_rng(3)
+    for m in (1, 2, 13, 40):
+        segs = tuple(
+            (float(rng.uniform(0.1, 200.0)), float(rng.uniform(-0.01, 0.01)), float(g))
+            for g in rng.uniform(-0.01, 0.01, m)
+        )
+        path = RoadPath(segs)
+        assert path.segments == segs
+        for got, want in zip(path.kernel_arrays, _reference_tables(segs), strict=True):
+            assert got.flags.c_contiguous and got.tolist() == want  # bit for bit
+    # piecewise-constant arcs: lengths are the break differences, curvature held
+    b, v = [0.0, 2.5, 7.0, 7.25], [0.0, 1e-3, -2e-3, 5e-4]
+    path = RoadPath.piecewise_constant(b, v, 9.0)
+    assert path.segments == ((2.5, 0.0, 0.0), (4.5, 1e-3, 1e-3), (0.25, -2e-3, -2e-3),
+                             (1.75, 5e-4, 5e-4))  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("segments", "message"),
+    [
+        (((10.0, 0.0, 0.0), (5.0, 0.0)), "segment must be"),
+        (((10.0, 0.0, 0.0), (0.0, 0.0, 0.0)), "length > 0"),
+        (((10.0, math.nan, 0.0),), "finite values"),
+        (((10.0, 0.0, math.inf),), "finite values"),
+        (((10.0, "x", 0.0),), "could not convert"),
+        ((), "at least one segment"),
+    ],
+)
+def test_road_path_still_refuses_bad_segments(segments, message):
+    with pytest.raises(ValueError, match=message):
+        RoadPath(segments)
+
+
+@pytest.mark.parametrize(
+    ("breaks", "values", "length", "message"),
+    [
+        ([0.0, 5.0, 5.0], [0.0, 1.0, 2.0], 10.0, "increase strictly"),
+        ([0.0, 5.0, 4.0], [0.0, 1.0, 2.0], 10.0, "increase strictly"),
+        ([1.0, 5.0], [0.0, 1.0], 10.0, "start at 0"),
+        ([0.0, 5.0], [0.0], 10.0, "match values"),
+        ([0.0, 5.0], [0.0, 1.0], 5.0, "must exceed the last break"),
+        ([0.0, 5.0], [0.0, math.nan], 9.0, "finite values"),
+    ],
+)
+def test_piecewise_constant_still_refuses_bad_breaks(breaks, values, length, message):
+    with pytest.raises(ValueError, match=message):
+        RoadPath.piecewise_constant(breaks, values, length)
+
+
+@pytest.mark.parametrize(
+    ("base", "changes"),
+    [
+        (TruckParams(), {"mu": 0.83}),
+        (TruckParams(), {"m_s": 9000.0, "m": 11000.0, "h": 1.2}),
+        (PlatoonVehicleParams(), {"tau": 0.37, "mu": 0.61}),
+    ],
+)
+def test_replaced_equals_dataclasses_replace(base, changes):
+    got, want = replaced(base, changes), dataclasses.replace(base, **changes)
+    assert got == want and type(got) is type(want)
+    assert got.to_array().tobytes() == want.to_array().tobytes()
+    assert base.replace(**changes) == want  # the classes' replace goes this way
+
+
+@pytest.mark.parametrize(
+    ("base", "changes"),
+    [(TruckParams(), {"mu": -1.0}), (TruckParams(), {"m_s": 1e9}),
+     (PlatoonVehicleParams(), {"tau": math.nan}), (PlatoonVehicleParams(), {"u_min": 1.0})],
+)  # fmt: skip
+def test_replaced_still_validates(base, changes):
+    with pytest.raises(ValueError):
+        base.replace(**changes)
+    with pytest.raises(ValueError, match="unknown"):
+        base.replace(not_a_parameter=1.0)

@@ -186,6 +186,9 @@ def main() -> None:
         ),
         "empc (bounded, estimator)": lambda: make("empc", "TruckRollover-v0"),
         "empc (python path, estimator)": lambda: _python_path(make("empc", "TruckRollover-v0")),
+        "empc (bounded, python miss glue, estimator)": lambda: _python_miss(
+            make("empc", "TruckRollover-v0")
+        ),
         "empc (bounded, no estimator)": lambda: make("empc-paper", "TruckRollover-v0"),
         "empc (scan, estimator)": lambda: _scan(make("empc", "TruckRollover-v0")),
         "empc (walk, no lists, estimator)": lambda: _lists(make("empc", "TruckRollover-v0"), 0),
@@ -446,6 +449,12 @@ def _python_path(ctrl: TruckMPC) -> TruckMPC:
     """``empc`` / ``mpc`` on the Python path (numpy calls per sample) instead of the fused
     kernels."""
     ctrl.FUSED = False
+    return ctrl
+
+
+def _python_miss(ctrl: TruckEMPC) -> TruckEMPC:
+    """``empc`` fused, but a miss's glue around DAQP in Python (ExplicitLaw.solve_missed)."""
+    ctrl.COMPILED_MISS = False
     return ctrl
 
 

@@ -299,6 +299,67 @@ def test_solve_answers_every_parameter_exactly_and_names_the_region(holed):
             assert law.stage_counts[1] == law.stage_counts[2] == 0  # no list test was made
 
 
+def _weakened(solve):
+    """A DAQP answer with its smallest nonzero multiplier set to 0 (a weakly active row: the
+    region is then found by the residual test only)."""
+
+    def _solve(*a, **k):
+        x, lam, flag = solve(*a, **k)
+        nz = np.flatnonzero(lam)
+        if nz.size >= 2:
+            lam = lam.copy()
+            lam[nz[np.argmin(np.abs(lam[nz]))]] = 0.0
+        return x, lam, flag
+
+    return _solve
+
+
+@pytest.mark.parametrize("variant", ["plain", "colliding", "weak"])
+def test_compiled_miss_glue_takes_the_python_decisions(holed, variant):
+    """ExplicitLaw.solve_missed_into (a QP answer's glue compiled: f = Fθ + f0, the working
+    set, the optimal active set's region by hash lookup, the residual test, the anchor, the
+    extra candidates) answers as solve_missed does and leaves the same point-location state,
+    step by step over the holed law's closed loop (200+ answers outside every stored region);
+    with keys that make every hash collide the verified lookup still finds the same regions;
+    with a weakly active row (a zeroed multiplier) both find the region by the residual."""
+    from vehgym.baselines import _point_location as _pl
+    from vehgym.baselines._law_miss import SetTables
+
+    law0, thetas = holed
+    base = np.array([0.1, -0.2, 0.3])
+    out = np.empty(3)
+    for lists in (8, 0):
+        py, cc = law0.fresh(), law0.fresh()
+        py.max_list_tests = cc.max_list_tests = lists
+        if variant == "colliding":  # keys 0 / 1: at most two distinct hashes for ~1000 sets
+            m = law0.qp.G.shape[0]
+            a = law0.arrays
+            cc._sets = SetTables(a["act_ptr"], a["act_idx"], m, keys=np.arange(m) % 2)
+        if variant == "weak":
+            py._hot.solve = _weakened(py._hot.solve)
+            cc._hot.solve_prepared = _weakened(cc._hot.solve_prepared)
+        misses = np.zeros(4, dtype=int)
+        for th in thetas:
+            th = np.ascontiguousarray(th, dtype=np.float64)
+            du, j, source = py.solve(th)
+            jc = cc._locate(th)
+            if jc >= 0:
+                assert (jc, source) == (j, ExplicitLaw.LOCATED)
+                cc._ist[_pl.I_QPLAST] = 0  # what a hit does in solve and the fused kernel
+            else:
+                assert source != ExplicitLaw.LOCATED
+                jc, sc = cc.solve_missed_into(th, base, out)
+                assert (jc, sc) == (j, source)
+                assert np.max(np.abs(out - (base + du))) <= 1e-12
+                misses[source] += 1
+            assert np.array_equal(py._ist, cc._ist)  # anchor, extras, counts
+        # measured: 202 outside / 15 in a region (weak: 49 / 168, the residual names them)
+        outside, inside = misses[ExplicitLaw.QP_OUTSIDE], misses[ExplicitLaw.QP_IN_REGION]
+        assert outside >= (100 if variant != "weak" else 20) and inside >= 5
+        if variant == "weak":
+            assert inside >= 100
+
+
 def test_hot_start_from_the_optimal_active_set_needs_one_pivot(holed):
     """DAQP's sense flags really seed the working set: started from the optimal active set the
     solve takes at most one iteration where a cold start takes one per active constraint."""
@@ -382,6 +443,7 @@ def test_the_fused_kernel_equals_the_python_path(paper, name, seed, kwargs):
     assert cf.regions == cp.regions and cf.sources == cp.sources
     assert cf.fallbacks == cp.fallbacks and cf.outside == cp.outside
     assert cf.law.stage_counts == cp.law.stage_counts
+    assert np.array_equal(cf.law._ist, cp.law._ist)  # the same point-location state
     if seed == 0:  # the list tests answered (the first step: the top list)
         assert cf.law.stage_counts[1] + cf.law.stage_counts[2] > 0
     else:

@@ -68,6 +68,26 @@ class HotStartQP:
         self._model.settings = {"primal_tol": primal_tol, "iter_limit": iter_limit}
         self.iterations = 0  # of the last solve
 
+    def solve_prepared(
+        self, f: np.ndarray, b: np.ndarray, sense: np.ndarray | None, retry: bool
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """:meth:`solve` with the linear cost ``f`` = Fθ + f0 and DAQP's initial working set
+        ``sense`` (int32 per row, 1: active; None: the previous solve's) already built
+        (:func:`~vehgym.baselines._law_miss.miss_prepare`); ``retry``: once more from cold
+        if the solve fails (not after a cold start)."""
+        if sense is None:
+            self._model.update(f=f, bupper=b)
+        else:
+            self._model.update(f=f, bupper=b, sense=sense)
+        x, _fval, flag, info = self._model.solve()
+        flag = int(flag)
+        if flag <= 0 and retry:
+            self._model.update(f=f, bupper=b, sense=np.zeros(self.m, dtype=np.int32))
+            x, _fval, flag, info = self._model.solve()
+            flag = int(flag)
+        self.iterations = int(info.get("iterations", -1))
+        return np.asarray(x, dtype=np.float64), np.asarray(info["lam"], dtype=np.float64), flag
+
     def solve(
         self, theta: np.ndarray, b: np.ndarray, warm: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, int]:

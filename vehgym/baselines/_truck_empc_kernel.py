@@ -196,6 +196,7 @@ class FusedBuffers:
         self.u_app = fb[offs["u_app"] : offs["u_app"] + nu]
         self.df_app = fb[offs["df_app"] : offs["df_app"] + 1]
         self.theta = fb[offs["theta"] : offs["theta"] + dim]
+        self.u = fb[offs["u"] : offs["u"] + nu]
 
     def table_at(self, steps: np.ndarray) -> np.ndarray:
         """Signal-table rows at env steps ``steps`` (:func:`signal_table`)."""

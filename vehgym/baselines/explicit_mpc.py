@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _point_location as _pl
+from ._law_miss import SetTables, miss_finish, miss_prepare
 from ._law_qp import HotStartQP
 from ._point_location import (
     LAW_ARRAYS,
@@ -283,6 +284,10 @@ class ExplicitLaw:
         self.max_list_tests = 1 << 30
         dim = qp.F.shape[1]
         self._hot: HotStartQP | None = None
+        # the compiled QP-answer glue (_law_miss): the stored sets' hash tables, F and f0
+        self._sets = SetTables(self.arrays["act_ptr"], self.arrays["act_idx"], qp.G.shape[0])
+        self._F = np.ascontiguousarray(qp.F, dtype=np.float64)
+        self._f0 = np.ascontiguousarray(qp.f0, dtype=np.float64)
         self._reset_state()
         if self.n_regions:  # compile (or load the compiled cache) now, not at the first solve
             self.fresh().locate(np.zeros(dim))
@@ -390,6 +395,10 @@ class ExplicitLaw:
         self._theta_last = self._lw[w["theta_last"]]
         self._b_last, self._b = self._lw[w["b_last"]], self._lw[w["b"]]
         self._za = self._lw[w["za"]]
+        # the compiled miss path's own buffers: f = Fθ + f0, DAQP's working set, a scratch
+        self._fq = np.zeros(n)
+        self._sense = np.zeros(m, dtype=np.int32)
+        self._iw = np.zeros(2 * m + 1, dtype=np.int64)
 
     # point-location state and counts, read from the compiled state (ist)
     @property
@@ -726,6 +735,50 @@ class ExplicitLaw:
         else:
             self.anchor(theta, act)
         return z[:k].copy(), j, self.QP_IN_REGION if j >= 0 else self.QP_OUTSIDE
+
+    def solve_missed_into(
+        self, theta: np.ndarray, base: np.ndarray, out: np.ndarray
+    ) -> tuple[int, int]:
+        """:meth:`solve_missed` with its glue compiled (:mod:`._law_miss`): the same DAQP
+        solve, region, anchor and extra candidates; ``out = base + z*(θ)[:len(out)]``
+        (``base``: e.g. u_prev, for a law in input increments).  Returns (region or -1,
+        source); on :attr:`QP_FAILED` ``out`` is untouched."""
+        if self._hot is None:
+            qp = self.qp
+            self._hot = HotStartQP(qp.H, qp.F, qp.f0, qp.G)
+        lf, li, lay, ist = self._lf, self._li, self._lay, self._ist
+        warm = miss_prepare(theta, ist, lf, li, lay, self._F, self._f0, self._fq, self._sense)
+        # b(θ) = Wθ + w0 is in self._b: locate wrote it (and keeps it on a miss)
+        x, lam, flag = self._hot.solve_prepared(
+            self._fq, self._b, self._sense if warm >= 0 else None, warm != 0
+        )
+        if flag <= 0:
+            ist[_pl.I_QPLAST] = 0
+            self._set_anchor(-1, None, None)
+            return -1, self.QP_FAILED
+        t = self._sets
+        j = miss_finish(
+            x,
+            lam,
+            theta,
+            ist,
+            self._lw,
+            lf,
+            li,
+            lay,
+            t.keys,
+            t.hs,
+            t.hk,
+            t.dh,
+            t.dk,
+            t.dt,
+            self._iw,
+            self.max_list_tests,
+            self.K_CANDIDATES,
+            base,
+            out,
+        )
+        return j, self.QP_IN_REGION if j >= 0 else self.QP_OUTSIDE
 
     # ------------------------------------------------------------------ storage
     def save(self, path: Path, key: str, meta: dict) -> None:

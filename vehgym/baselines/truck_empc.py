@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _truck_empc_kernel as _kernel
+from ._law_miss import miss_finish, miss_prepare
 from ._truck_empc_kernel import FusedBuffers, truck_empc_finish, truck_empc_step
 from .explicit_mpc import AffineQP, ExplicitLaw, active_set_of, affine_qp, solve_exact
 from .truck_mpc import PAPER_DESIGN, TruckMPC, TruckMPCDesign
@@ -301,6 +302,11 @@ class TruckEMPC(TruckMPC):
     #: instance or subclass that overrides ``solve_qp`` (to see every parameter) also runs the
     #: Python path, as does a law with the scan location.
     FUSED = True
+    #: On the fused path, a miss's glue around DAQP compiled too
+    #: (:meth:`ExplicitLaw.solve_missed_into`: f = Fθ + f0, the working set, the region by
+    #: hash lookup, the anchor); False: :meth:`ExplicitLaw.solve_missed` (Python; the same
+    #: decisions, tested).
+    COMPILED_MISS = True
 
     def __init__(
         self,
@@ -495,15 +501,20 @@ class TruckEMPC(TruckMPC):
             self.regions.append(j)
             self.sources.append(ExplicitLaw.LOCATED)
             return fz.act.copy()
-        # a miss: θ is in fz.theta, b(θ) in the law's work buffer
-        du, j, source = law.solve_missed(fz.theta)
+        # a miss: θ is in fz.theta, b(θ) in the law's work buffer; the law's QP (DAQP, its
+        # glue compiled) writes u = u_prev + Δu into fz.u
+        if self.COMPILED_MISS:
+            j, source = law.solve_missed_into(fz.theta, fz.u_prev, fz.u)
+            u = fz.u
+        else:
+            du, j, source = law.solve_missed(fz.theta)
+            if du is not None:
+                u = fz.u_prev + du
         self.regions.append(j)
         self.sources.append(source)
         self.fallbacks += 1
         self.outside += source != ExplicitLaw.QP_IN_REGION
-        if du is not None:
-            u = fz.u_prev + du
-        else:
+        if source == ExplicitLaw.QP_FAILED:
             theta = fz.theta.copy()
             nw = self.kf.nw if self.kf is not None else 0
             u = self._implicit_answer(_unpack(theta, self._nu, self.design.Hp, nw), theta)
@@ -537,6 +548,34 @@ def _warm(fz: FusedBuffers, law: ExplicitLaw) -> None:
     args = (law._ist.copy(), law._lw.copy(), law._lf, law._li, law._lay)
     truck_empc_step(obs, 0, tab, fb, fz.ci, act, *args, law.max_walk, law.tol, 0)
     truck_empc_finish(np.zeros(fz.u_prev.size), obs, 0, tab, fb, fz.ci, act)
+    # the compiled miss path (law._hot is not touched: no DAQP solve here)
+    ist, lw, t = law._ist.copy(), law._lw.copy(), law._sets
+    th = np.zeros(law._F.shape[1])
+    miss_prepare(
+        th, ist, law._lf, law._li, law._lay, law._F, law._f0, law._fq.copy(), law._sense.copy()
+    )
+    m = law._sense.size
+    miss_finish(
+        np.zeros(law._F.shape[0]),
+        np.zeros(m),
+        th,
+        ist,
+        lw,
+        law._lf,
+        law._li,
+        law._lay,
+        t.keys,
+        t.hs,
+        t.hk,
+        t.dh,
+        t.dk,
+        t.dt,
+        law._iw.copy(),
+        0,
+        law.K_CANDIDATES,
+        np.zeros(fz.u_prev.size),
+        np.zeros(fz.u_prev.size),
+    )
     _WARMED.append(True)
 
 

@@ -6,8 +6,18 @@ location, affine map, brake gating, the applied input for the next Kalman step):
 each allocating, and after the env step their code and data are cold, so in the closed loop a
 solve cost 2-3x the same work replayed back to back.  :func:`truck_empc_step` does all of it in
 one numba call on preallocated buffers; only a point-location miss returns to Python (the
-law's hot-started QP, :meth:`~vehgym.baselines.explicit_mpc.ExplicitLaw.solve_missed`), which
-then finishes with :func:`truck_empc_finish`.
+law's hot-started QP, :meth:`~vehgym.baselines.explicit_mpc.ExplicitLaw.solve_missed_into`:
+DAQP's call between two compiled ones, :mod:`vehgym.baselines._law_miss`), which then
+finishes with :func:`truck_empc_finish`.
+
+The implicit MPC (``mpc``, ``ars-mpc``, ``mpc-paper``: ``TruckMPC.FUSED``) uses the same first
+half: :func:`truck_mpc_vectors` builds θ the same way and from it the condensed QP's vectors
+f, l, u (``LinearMPC._qp_vectors`` for the truck's references and disturbance preview, on the
+LinearMPC's own matrices copied once per episode into :class:`QPBuffers`); DAQP solves in
+Python on its persistent hot-started model; :func:`truck_mpc_finish` forms the plan, checks
+it against the hard bounds (LinearMPC's projection runs in Python only if it fails) and
+writes the action.  Python path: TruckMPC.estimate → qp_arguments → LinearMPC.solve →
+to_action, ~430 Python and numpy calls (0.3-0.4 ms against ~0.07 ms; README "Speed").
 
 The arithmetic is the Python path's, operation for operation (the same left-to-right products,
 ``np.clip`` as max-then-min, the float32 action stores), except the Kalman filter's matrix-vector

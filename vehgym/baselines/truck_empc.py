@@ -13,7 +13,8 @@ solved at θ by DAQP hot-started from the region the walk reached (exact, ~10-40
 :meth:`ExplicitLaw.solve`) and counted (``stats()["fallbacks"]``; ``stats()["outside"]``: of
 those, θ in no stored region); only if DAQP fails does the implicit MPC answer.  Each sample is
 one compiled call (:mod:`vehgym.baselines._truck_empc_kernel`: the Kalman update, θ, the point
-location, the affine law and the action), a miss returns to Python for the QP only.
+location, the affine law and the action), a miss returns to Python for DAQP's call only (its
+glue before and after is compiled, :mod:`vehgym.baselines._law_miss`).
 
 One stored law needs one prediction model, so the explicit MPC is **speed-scheduled**: a law per
 design speed in :data:`SPEED_BANDS` (the randomized family's 12–18 m/s; the paper's 15 m/s is one

@@ -490,6 +490,21 @@ def work_layout(dim: int, m: int, n: int) -> dict[str, slice]:
     return out
 
 
+def pack_blocks(blocks: list[tuple[str, np.ndarray]]) -> tuple[np.ndarray, dict[str, int]]:
+    """(float buffer, offsets): the named arrays of ``blocks`` copied in order into one float64
+    buffer, each starting at a multiple of :data:`_ALIGN` entries (an empty block still takes
+    one slot), and each name's offset into it -- the layout the fused kernels' index tables
+    record."""
+    offs, o = {}, 0
+    for name, a in blocks:
+        offs[name] = o
+        o += -(-max(a.size, 1) // _ALIGN) * _ALIGN
+    buf = np.zeros(o)
+    for name, a in blocks:
+        buf[offs[name] : offs[name] + a.size] = a
+    return buf, offs
+
+
 @numba.njit(cache=True)
 def _aligned(size):
     """``size`` rounded up to a multiple of :data:`_ALIGN` (as :func:`work_layout` does)."""

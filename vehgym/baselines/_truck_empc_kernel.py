@@ -44,7 +44,7 @@ import math
 import numba
 import numpy as np
 
-from ._point_location import I_QPLAST, law_za, locate_step
+from ._point_location import I_QPLAST, law_za, locate_step, pack_blocks
 
 __all__ = [
     "FusedBuffers",
@@ -172,13 +172,7 @@ class FusedBuffers:
             ("started", np.zeros(1)),
             ("u", np.zeros(nu)),
         ]
-        offs, o = {}, 0
-        for name, a in blocks:
-            offs[name] = o
-            o += -(-max(a.size, 1) // 8) * 8
-        fb = np.zeros(o)
-        for name, a in blocks:
-            fb[offs[name] : offs[name] + a.size] = a
+        fb, offs = pack_blocks(blocks)
         ci = np.zeros(C_SIZE, dtype=np.int64)
         ci[[C_NX, C_NW, C_NY, C_NU, C_NM, C_HP, C_DIM]] = [nx, nw, ny, nu, nm, Hp, dim]
         ci[C_KF] = kf is not None
@@ -492,13 +486,7 @@ class QPBuffers:
             ("plan", np.zeros(Hc * nu)),
             ("wv", np.zeros(Hp * nu)),
         ]
-        offs, o = {}, 0
-        for name, a in blocks:
-            offs[name] = o
-            o += -(-max(a.size, 1) // 8) * 8
-        qf = np.zeros(o)
-        for name, a in blocks:
-            qf[offs[name] : offs[name] + a.size] = a
+        qf, offs = pack_blocks(blocks)
         lo, hi = np.asarray(m._lo_idx, np.int64), np.asarray(m._hi_idx, np.int64)
         qi = np.zeros(Q_SIZE + lo.size + hi.size, dtype=np.int64)
         qi[[Q_NDU, Q_N, Q_HC, Q_NYP, Q_NTH, Q_ND, Q_NLO, Q_NHI]] = [

@@ -120,3 +120,50 @@ def test_replaced_still_validates(base, changes):
         base.replace(**changes)
     with pytest.raises(ValueError, match="unknown"):
         base.replace(not_a_parameter=1.0)
+
+
+def _rollout(venv, actions):
+    out = []
+    for a in actions:
+        obs, rew, term, trunc, _ = venv.step(a)
+        out.append((obs.copy(), rew.copy(), term.copy(), trunc.copy()))
+    return out
+
+
+def test_sub_env_tables_are_views_of_the_batch_and_a_copy_keeps_its_own():
+    """Each sub-env's single env resets straight into the batch's row (its table is a view of
+    it); a deep copy of the vector env has lost the views and must still reset its own rows.
+    Reference: the same vector env without the copy, and a single env with the sub-env's seed."""
+    import copy
+
+    import gymnasium as gym
+
+    import vehgym  # noqa: F401
+
+    kw = {"scenario": "random", "max_episode_steps": 15}  # ~4 autoresets per sub-env below
+    venv = gym.make_vec("LateralTracking-v0", 3, vectorization_mode="vector_entry_point", **kw)
+    venv.reset(seed=5)
+    core = venv.unwrapped.core
+    twin = copy.deepcopy(venv)  # before any step: both must now evolve identically
+    actions = np.random.default_rng(1).uniform(-1, 1, (60, 3, 1))
+    ref, got = _rollout(venv, actions), _rollout(twin, actions)
+    for a, b in zip(ref, got, strict=True):
+        for x, y in zip(a, b, strict=True):
+            assert np.array_equal(x, y)
+    # the original's sub-envs read the batch's live rows: state = the batch's X, SEG tables
+    for j, env in enumerate(core._envs):
+        assert np.shares_memory(env._rows.X, core._rows.X)
+        assert np.array_equal(env.unwrapped.state, core._rows.X[j])
+    # and sub-env 1 is the single env seeded 6: its 60 steps with the same actions (the
+    # vector env's time limit and autoresets, NEXT_STEP) end on the same observation
+    single = gym.make("LateralTracking-v0", **kw)
+    obs, _ = single.reset(seed=6)
+    done = False
+    for a in actions[:, 1]:
+        if done:
+            obs, _ = single.reset()
+            done = False
+            continue
+        obs, _, te, tr, _ = single.step(a)
+        done = te or tr
+    assert np.array_equal(obs, ref[-1][0][1])

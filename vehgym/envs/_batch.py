@@ -22,13 +22,16 @@ that ended loop (a scenario draw per sub-env, as each has its own generator).
 :class:`RowEnvBatch` is the core every vehgym env uses: its single env steps through a compiled
 kernel over *rows* (one row per sub-env; the single env is one row), so the batch keeps one
 single env per sub-env for what only happens at a reset (argument validation, the scenario draw
-from that sub-env's generator, the initial observation and info), copies that env's row into its
-own row table, and steps all active rows through the same kernel.  A subclass says only what is
-env-specific: which env, its row table, its info keys, and the kernel call.
+from that sub-env's generator, the initial observation and info), and steps all active rows
+through the same kernel.  Each single env's own one-row table is a *view* of its row of the
+batch's table, so its reset writes the new episode straight into the batch (a copy of the row
+only when the reset grows a table: a longer road or signal grid than any before).  A subclass
+says only what is env-specific: which env, its row table, its info keys, and the kernel call.
 """
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from itertools import chain
 from typing import Any, Protocol
@@ -159,9 +162,10 @@ class RowTable(Protocol):
 class RowEnvBatch:
     """:class:`BatchCore` over an env whose step is a compiled kernel over rows (module doc).
 
-    The single env must keep its state in a one-row table ``env._rows`` (a :class:`RowTable`),
-    so that ``env.reset()`` followed by ``copy_row`` starts a sub-env exactly as that single env
-    starts.  Subclasses set ``env_id`` and ``env_cls`` and implement :meth:`_make_rows`,
+    The single env must keep its state in a one-row table ``env._rows`` (a :class:`RowTable`
+    whose per-row arrays are attributes with the row on axis 0), so that ``env.reset()`` on a
+    view of the batch's row (or followed by ``copy_row``) starts a sub-env exactly as that
+    single env starts.  Subclasses set ``env_id`` and ``env_cls`` and implement :meth:`_make_rows`,
     :meth:`_info_keys` and :meth:`_kernel`; they may set ``terminal_info_keys`` (entries a
     sub-env reports only at the step that terminates it) and extend :meth:`_make_env`.
 
@@ -191,6 +195,7 @@ class RowEnvBatch:
             k for k in self.info_keys if k not in self.terminal_info_keys
         )
         self._rows = self._make_rows(e, n)
+        self._link_rows()
         self._obs = np.zeros((n, *(e.observation_space.shape or ())), dtype=np.float32)
         # info columns, transposed (key, sub-env): each key's array is one contiguous row
         self._info_t = np.full((len(self.info_keys), n), np.nan)
@@ -226,14 +231,51 @@ class RowEnvBatch:
         its reset info as the kernel's column array return that array (no dict lookups)."""
         return [info.get(k, np.nan) for k in self.info_keys]
 
+    def _link_rows(self) -> None:
+        """Make each sub-env's single-env table ``env._rows`` a one-row *view* of the batch's
+        row table: a sub-env's reset then writes its new episode straight into the batch (the
+        per-reset ``copy_row`` was 5-10 % of a reset), and the single env's state properties
+        read the batch's current state.  Called again whenever the batch's arrays are
+        replaced (a reset with a longer road or signal grid than any before grows them)."""
+        table, n = self._rows, self.num_envs
+        for k, v in list(vars(table).items()):
+            if isinstance(v, np.ndarray) and v.ndim and v.shape[0] == n and v.base is not None:
+                setattr(table, k, v.copy())  # own the memory, so a row view's .base is it
+        names = tuple(
+            k
+            for k, v in vars(table).items()
+            if isinstance(v, np.ndarray) and v.ndim and v.shape[0] == n
+        )
+        self._row_fields = names
+        for i, env in enumerate(self._envs):
+            view = copy.copy(table)
+            for k in names:
+                setattr(view, k, getattr(table, k)[i : i + 1])
+            env._rows = view
+
+    def _linked(self, env: Any) -> bool:
+        """Whether ``env._rows`` is still all views of the batch's table (a single env's reset
+        replaces an array of its table when it grows it; a copied vector env has lost the
+        views)."""
+        d, td = vars(env._rows), vars(self._rows)
+        return all(d[k].base is td[k] for k in self._row_fields)
+
     def reset_rows(
         self, rows: np.ndarray, seeds: Sequence[int | None], options: dict | None
     ) -> None:
-        info_t, obs_t, envs, table = self._info_t, self._obs, self._envs, self._rows
+        info_t, obs_t, envs = self._info_t, self._obs, self._envs
         for i, seed in zip(np.asarray(rows).tolist(), seeds, strict=True):
             env = envs[i]
-            obs, info = env.reset(seed=seed, options=options)
-            table.copy_row(i, env._rows, 0)
+            obs, info = env.reset(seed=seed, options=options)  # into the batch's row i
+            if not self._linked(env):
+                # its reset grew its one-row table: copy the row in (the batch grows its
+                # table as the single env did), then view the new arrays again.  The copy
+                # reads a snapshot: the fields still viewed alias the rows it writes.
+                own = copy.copy(env._rows)
+                for k in self._row_fields:
+                    setattr(own, k, getattr(own, k).copy())
+                self._rows.copy_row(i, own, 0)
+                self._link_rows()
             obs_t[i] = obs
             info_t[:, i] = self._reset_info_column(env, info)
         self._ended[rows] = False

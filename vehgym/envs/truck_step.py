@@ -188,38 +188,40 @@ class TruckRows:
                 getattr(self, f.name)[i] = getattr(other, f.name)[j]
 
 
+@numba.njit(cache=True, inline="always")
+def _put(OBS, j, q, value, low, high):
+    """``OBS[j, q]`` = float32 ``value`` clipped to the space; returns 1 if it was clipped."""
+    v = np.float32(value)
+    c = min(max(v, low[q]), high[q])
+    OBS[j, q] = c
+    return 1 if c != v else 0
+
+
 @numba.njit(cache=True)
 def _observe(r, j, X, AUX, YREF, DF, K, PREV, nominal, stride, points, low, high, OBS):
     """Observation of row ``r`` into ``OBS[j]``; returns the number of clipped entries."""
     k = K[r]
     vx = X[r, 0]
-    raw = np.empty(OBS.shape[1])
-    raw[0] = vx
-    raw[1] = X[r, 1]
-    raw[2] = X[r, 5]
-    raw[3] = (X[r, 4] + np.pi) % (2 * np.pi) - np.pi
-    raw[4] = X[r, 6]
-    raw[5] = X[r, 7]
-    raw[6] = AUX[r, _A_Y]
-    raw[7] = AUX[r, _LTR_DYN]
-    raw[8] = X[r, 3] - YREF[r, k]
-    raw[9] = DF[r, k]
-    raw[10] = nominal[0] * nominal[1] / max(abs(vx), nominal[2])
-    raw[11] = PREV[r, 0]
-    raw[12] = PREV[r, 1]
-    raw[13] = PREV[r, 2]
+    y = X[r, 3]
+    n = _put(OBS, j, 0, vx, low, high)
+    n += _put(OBS, j, 1, X[r, 1], low, high)
+    n += _put(OBS, j, 2, X[r, 5], low, high)
+    n += _put(OBS, j, 3, (X[r, 4] + np.pi) % (2 * np.pi) - np.pi, low, high)
+    n += _put(OBS, j, 4, X[r, 6], low, high)
+    n += _put(OBS, j, 5, X[r, 7], low, high)
+    n += _put(OBS, j, 6, AUX[r, _A_Y], low, high)
+    n += _put(OBS, j, 7, AUX[r, _LTR_DYN], low, high)
+    n += _put(OBS, j, 8, y - YREF[r, k], low, high)
+    n += _put(OBS, j, 9, DF[r, k], low, high)
+    n += _put(OBS, j, 10, nominal[0] * nominal[1] / max(abs(vx), nominal[2]), low, high)
+    n += _put(OBS, j, 11, PREV[r, 0], low, high)
+    n += _put(OBS, j, 12, PREV[r, 1], low, high)
+    n += _put(OBS, j, 13, PREV[r, 2], low, high)
     for p in range(points):
         kp = k + stride * (p + 1)
-        raw[N_BASE_OBS + p] = YREF[r, kp] - X[r, 3]
-        raw[N_BASE_OBS + points + p] = DF[r, kp]
-    n_clipped = 0
-    for q in range(OBS.shape[1]):
-        v = np.float32(raw[q])
-        c = min(max(v, low[q]), high[q])
-        if c != v:
-            n_clipped += 1
-        OBS[j, q] = c
-    return n_clipped
+        n += _put(OBS, j, N_BASE_OBS + p, YREF[r, kp] - y, low, high)
+        n += _put(OBS, j, N_BASE_OBS + points + p, DF[r, kp], low, high)
+    return n
 
 
 @numba.njit(cache=True)
@@ -243,11 +245,9 @@ def _describe(r, j, X, U, AUX, P, YREF, DF, K, LIFT, CLIPPED, dt, extras, INFO):
     INFO[j, 12] = U[r, 0]
     INFO[j, 13] = U[r, 1]
     INFO[j, 14] = U[r, 2]
-    lifted = np.empty(4, dtype=np.bool_)
     for w in range(4):
-        lifted[w] = AUX[r, w] <= 0.0
-        INFO[j, 15 + w] = 1.0 if lifted[w] else 0.0
-    side = (lifted[0] and lifted[2]) or (lifted[1] and lifted[3])
+        INFO[j, 15 + w] = 1.0 if AUX[r, w] <= 0.0 else 0.0
+    side = (AUX[r, 0] <= 0.0 and AUX[r, 2] <= 0.0) or (AUX[r, 1] <= 0.0 and AUX[r, 3] <= 0.0)
     INFO[j, 19] = 1.0 if side else 0.0
     INFO[j, 20] = LIFT[r]
     INFO[j, 21] = extras[1]
@@ -327,27 +327,26 @@ def _step_row(
     TRUNC,
     dx,
     extras,
+    ws,
 ):
     """One control step of row ``r`` with action ``A[j]`` into output row ``j``; returns True
-    if the plant state became non-finite.  ``dx``, ``extras``: scratch (12,) and (6,)."""
+    if the plant state became non-finite.  ``dx``, ``extras``, ``ws``: scratch (12,), (6,) and
+    the integrator's block (``truck.WS_SHAPE``)."""
     dt, h, dr_max, tb_max, lift_limit, max_lat = c[0], c[1], c[2], c[3], c[4], c[5]
-    n_clipped = 0
-    a = np.empty(3)
-    for q in range(3):
-        v = min(max(A[j, q], -1.0), 1.0)
-        if v != A[j, q]:
-            n_clipped += 1
-        a[q] = v
-    b1 = max(a[1], 0.0)
-    b2 = max(a[2], 0.0)
-    u0, u1, u2 = a[0] * dr_max, b1 * tb_max, b2 * tb_max
+    a0 = min(max(A[j, 0], -1.0), 1.0)
+    a1 = min(max(A[j, 1], -1.0), 1.0)
+    a2 = min(max(A[j, 2], -1.0), 1.0)
+    n_clipped = int(a0 != A[j, 0]) + int(a1 != A[j, 1]) + int(a2 != A[j, 2])
+    b1 = max(a1, 0.0)
+    b2 = max(a2, 0.0)
+    u0, u1, u2 = a0 * dr_max, b1 * tb_max, b2 * tb_max
     du0, du1, du2 = u0 - U[r, 0], u1 - U[r, 1], u2 - U[r, 2]
     U[r, 0], U[r, 1], U[r, 2] = u0, u1, u2
     CLIPPED[r] += n_clipped
-    tm._integrate(X[r], U[r], D[r, K[r]], P[r], h, n_sub, method)
+    tm._integrate_ws(X[r], U[r], D[r, K[r]], P[r], h, n_sub, method, ws)
     K[r] += 1
     k = K[r]
-    PREV[r, 0], PREV[r, 1], PREV[r, 2] = a[0], b1, b2
+    PREV[r, 0], PREV[r, 1], PREV[r, 2] = a0, b1, b2
     for q in range(X.shape[1]):
         if not np.isfinite(X[r, q]):
             return True  # the caller raises, naming the sub-env
@@ -434,6 +433,7 @@ def _step_rows(
         return -2 - bad_a
     dx = np.empty(X.shape[1])
     extras = np.zeros(6)
+    ws = np.empty(tm.WS_SHAPE)
     for j in range(rows.shape[0]):
         if _step_row(
             j,
@@ -468,6 +468,7 @@ def _step_rows(
             TRUNC,
             dx,
             extras,
+            ws,
         ):
             return j  # the caller raises, naming the sub-env
     return -1
@@ -514,6 +515,7 @@ def _step_rows_parallel(
     for j in numba.prange(m):
         dx = np.empty(X.shape[1])
         extras = np.zeros(6)
+        ws = np.empty(tm.WS_SHAPE)
         bad[j] = _step_row(
             j,
             rows[j],
@@ -547,6 +549,7 @@ def _step_rows_parallel(
             TRUNC,
             dx,
             extras,
+            ws,
         )
     for j in range(m):
         if bad[j]:

@@ -183,13 +183,19 @@ def _mf_shape_and_slope(x, B, C, E):
     return math.sin(t), math.cos(t) * C * darg / (1.0 + arg * arg)
 
 
-@numba.njit(cache=True)
-def _tire_set(p, ltr, sy_f, sy_r, aux):
+@numba.njit(cache=True, inline="always")
+def _tire_set(p, ltr, sy_f, sy_r, aux, jac, want_jac):
     """Loads for a given LTR and the four tire forces, written into aux (Fz, Fx, Fy slots);
-    the slip ratios are read from aux[12:16].  ``sy_f``, ``sy_r``: lateral Magic-Formula shape
-    per axle (:func:`_mf_shape` of the axle's slip angle; B is load-independent, so both wheels
-    of an axle share it and the lateral force is D times it, spec §2.5).  Friction ellipse as
-    :func:`vehgym.models.tires.combined_forces` (A8), bit for bit."""
+    the slip ratios are read from aux[12:16] and the longitudinal Magic-Formula shape of each
+    wheel (:func:`_mf_shape` of its slip ratio, load-independent) from aux[16:20], which
+    :func:`_deriv_core` fills once per evaluation (scratch until its last lines).  ``sy_f``,
+    ``sy_r``: lateral Magic-Formula shape per axle (B is load-independent, so both wheels of an
+    axle share it and the lateral force is D times it, spec §2.5).  Friction ellipse as
+    :func:`vehgym.models.tires.combined_forces` (A8), bit for bit.
+
+    With ``want_jac``, ``jac[i]`` gets ∂F_x,i/∂κ_i at these loads: on entry it holds the shape's
+    slope in κ (from :func:`_mf_shape_and_slope`), the ellipse's factor is applied here with
+    the same r² the force used (no second Magic Formula per wheel)."""
     mu = p[P_MU]
     for i in range(4):
         fz0 = p[P_FZ0F] if i < 2 else p[P_FZ0R]
@@ -198,17 +204,25 @@ def _tire_set(p, ltr, sy_f, sy_r, aux):
         fz = fz if fz > 0.0 else 0.0
         fx = 0.0
         fy = 0.0
+        dfx = 0.0
         if fz > 0.0:
             D = mu * fz
-            fx = D * _mf_shape(aux[12 + i], p[P_BX], p[P_CX], p[P_EX])
+            fx = D * aux[16 + i]
             fy = D * (sy_f if i < 2 else sy_r)
-            rr = math.sqrt((fx / D) ** 2 + (fy / D) ** 2)
+            rr2 = (fx / D) ** 2 + (fy / D) ** 2
+            rr = math.sqrt(rr2)
+            if want_jac:
+                dfx = D * jac[i]
+                if rr2 > 1.0:  # on the friction ellipse: F_x = F_x0 / r
+                    dfx *= (fy / D) ** 2 / (rr2 * rr)
             if rr > 1.0:
                 fx = fx / rr
                 fy = fy / rr
         aux[i] = fz
         aux[4 + i] = fx
         aux[8 + i] = fy
+        if want_jac:
+            jac[i] = dfx
 
 
 @numba.njit(cache=True)
@@ -221,7 +235,12 @@ def _deriv(x, u, d, p, dx, aux):
 def _deriv_core(x, u, d, p, dx, aux, jac, want_jac):
     """:func:`_deriv`; with ``want_jac`` also ``jac[i]`` = ∂ω̇_i/∂ω_i (1/s) of the four wheels,
     the stiff diagonal the exponential integrator takes as its linear part (it only steers
-    the integrator's stability and stiff accuracy: the scheme is 4th order for any choice)."""
+    the integrator's stability and stiff accuracy: the scheme is 4th order for any choice).
+
+    Written for speed, every value bit for bit as the plain per-wheel form: each wheel's
+    longitudinal Magic Formula is evaluated once (its shape depends on the slip ratio only),
+    shared by both passes of the load-force loop and by the Jacobian; no array slices or
+    non-inlined calls (a numba call passes each array as 7 words and counts references)."""
     vx, vy, psi, r, phi, pr = x[0], x[1], x[4], x[5], x[6], x[7]
     m, ms, h, hu = p[P_M], p[P_MS], p[P_H], p[P_HU]
     lf, lr, tw = p[P_LF], p[P_LR], p[P_TW]
@@ -233,13 +252,16 @@ def _deriv_core(x, u, d, p, dx, aux, jac, want_jac):
     vxg = vx if vx > vmin else vmin
     alpha_f = delta_f - math.atan((vy + lf * r) / vxg)  # Eq. 10
     alpha_r = delta_r - math.atan((vy - lr * r) / vxg)
+    bx, cx, ex = p[P_BX], p[P_CX], p[P_EX]
     for i in range(4):
         vw = rw * x[8 + i]
         den = max(abs(vx), abs(vw), vmin)
-        aux[12 + i] = (vw - vx) / den  # Eqs. 11-12, unified
-    Fz = aux[0:4]
-    Fx = aux[4:8]
-    Fy = aux[8:12]
+        kap = (vw - vx) / den  # Eqs. 11-12, unified
+        aux[12 + i] = kap
+        if want_jac:
+            aux[16 + i], jac[i] = _mf_shape_and_slope(kap, bx, cx, ex)
+        else:
+            aux[16 + i] = _mf_shape(kap, bx, cx, ex)
     sy_f = _mf_shape(alpha_f, p[P_BYF], p[P_CY], p[P_EY])
     sy_r = _mf_shape(alpha_r, p[P_BYR], p[P_CY], p[P_EY])
     mass_ltr = ms if p[P_LTRMS] > 0.5 else p[P_MUT]  # spec §8 A4
@@ -252,16 +274,17 @@ def _deriv_core(x, u, d, p, dx, aux, jac, want_jac):
         mu = p[P_MU]
         sfy1 = 2.0 * mu * (p[P_FZ0F] * sy_f + p[P_FZ0R] * sy_r)
     else:  # a curved tire (E != 0): evaluate the forces at the suspension-only load split
-        _tire_set(p, ltr_susp, sy_f, sy_r, aux)
-        sfy1 = Fy[0] + Fy[1] + Fy[2] + Fy[3]
+        _tire_set(p, ltr_susp, sy_f, sy_r, aux, jac, False)
+        sfy1 = aux[8] + aux[9] + aux[10] + aux[11]
     ltr_load = ltr_susp + 2.0 * hu * (mass_ltr / m) * (sfy1 + Fw) / mgt
-    _tire_set(p, ltr_load, sy_f, sy_r, aux)
+    _tire_set(p, ltr_load, sy_f, sy_r, aux, jac, want_jac)
+    fz0_, fz1_, fz2_, fz3_ = aux[0], aux[1], aux[2], aux[3]
+    fx0_, fx1_, fx2_, fx3_ = aux[4], aux[5], aux[6], aux[7]
+    fy0_, fy1_, fy2_, fy3_ = aux[8], aux[9], aux[10], aux[11]
 
-    sfx = Fx[0] + Fx[1] + Fx[2] + Fx[3]
-    sfy = Fy[0] + Fy[1] + Fy[2] + Fy[3]
-    m_tire = (
-        0.5 * tw * (-Fx[0] + Fx[1] - Fx[2] + Fx[3]) + lf * (Fy[0] + Fy[1]) - lr * (Fy[2] + Fy[3])
-    )
+    sfx = fx0_ + fx1_ + fx2_ + fx3_
+    sfy = fy0_ + fy1_ + fy2_ + fy3_
+    m_tire = 0.5 * tw * (-fx0_ + fx1_ - fx2_ + fx3_) + lf * (fy0_ + fy1_) - lr * (fy2_ + fy3_)
     m1u = p[P_MU1]
     s = p[P_S]
     msh = ms * h
@@ -309,19 +332,10 @@ def _deriv_core(x, u, d, p, dx, aux, jac, want_jac):
         tb = u[1] if i == 2 else (u[2] if i == 3 else 0.0)
         td = t_drive_rear if i >= 2 else 0.0
         th = math.tanh(w / eps) if tb != 0.0 else 0.0  # the front wheels have no brake
-        dx[8 + i] = (-rw * Fx[i] - tb * th - bw * w + td) / jw
+        dx[8 + i] = (-rw * aux[4 + i] - tb * th - bw * w + td) / jw
         if want_jac:
-            dfx = 0.0
-            fz = Fz[i]
-            if fz > 0.0:
-                D = p[P_MU] * fz
-                sx, dsx = _mf_shape_and_slope(aux[12 + i], p[P_BX], p[P_CX], p[P_EX])
-                dfx = D * dsx
-                fx0 = D * sx
-                fy0 = D * (sy_f if i < 2 else sy_r)
-                rr2 = (fx0 / D) ** 2 + (fy0 / D) ** 2
-                if rr2 > 1.0:  # on the friction ellipse: F_x = F_x0 / r
-                    dfx *= (fy0 / D) ** 2 / (rr2 * math.sqrt(rr2))
+            dfx = jac[i]  # ∂F_x/∂κ from _tire_set (0 on a lifted wheel)
+            if aux[i] > 0.0:
                 vw = rw * w
                 avw = abs(vw)
                 if avw > abs(vx) and avw > vmin:  # kappa = (vw - vx) / |vw|
@@ -335,8 +349,8 @@ def _deriv_core(x, u, d, p, dx, aux, jac, want_jac):
     aux[16] = alpha_f
     aux[17] = alpha_r
     aux[18] = ltr_load
-    fzl = Fz[0] + Fz[2]
-    fzr = Fz[1] + Fz[3]
+    fzl = fz0_ + fz2_
+    fzr = fz1_ + fz3_
     aux[19] = (fzr - fzl) / (fzr + fzl) if fzr + fzl > 0.0 else 0.0
     aux[20] = 2.0 * (b * pr + k * phi + hu * mass_ltr * (a_y - h * p_dot)) / mgt
     aux[21] = a_y
@@ -344,16 +358,22 @@ def _deriv_core(x, u, d, p, dx, aux, jac, want_jac):
     aux[23] = r_dot
 
 
+#: Rows x columns of the integrators' scratch block (:func:`_integrate_ws`): 7 state vectors,
+#: the auxiliary outputs, the wheel vectors and the 4 x 7 φ-function table.
+WS_SHAPE = (13, max(N_STATES, N_AUX, 20))
+
+
 @numba.njit(cache=True)
 def _rk4_inplace(x, u, d, p, h, n):
     """Advance one truck state ``x`` by ``n`` classical RK4 steps of ``h`` seconds (inputs held)."""
+    _rk4_ws(x, u, d, p, h, n, np.empty(WS_SHAPE))
+
+
+@numba.njit(cache=True)
+def _rk4_ws(x, u, d, p, h, n, ws):
+    """:func:`_rk4_inplace` with the scratch block ``ws`` (:data:`WS_SHAPE`) from the caller."""
     nx = x.shape[0]
-    k1 = np.empty(nx)
-    k2 = np.empty(nx)
-    k3 = np.empty(nx)
-    k4 = np.empty(nx)
-    xt = np.empty(nx)
-    aux = np.empty(N_AUX)
+    k1, k2, k3, k4, xt, aux = ws[0, :nx], ws[1, :nx], ws[2, :nx], ws[3, :nx], ws[4, :nx], ws[7]
     for _ in range(n):
         _deriv_core(x, u, d, p, k1, aux, k1, False)
         for j in range(nx):
@@ -476,13 +496,18 @@ def _etd4_inplace(x, u, d, p, h, n):
     env with the same state take the same sub-steps.  The derivative at an accepted sub-step's
     end (needed for the check) is the next sub-step's first stage: 4 evaluations per sub-step.
     """
+    _etd4_ws(x, u, d, p, h, n, np.empty(WS_SHAPE))
+
+
+@numba.njit(cache=True)
+def _etd4_ws(x, u, d, p, h, n, ws):
+    """:func:`_etd4_inplace` with the scratch block ``ws`` (:data:`WS_SHAPE`) from the caller
+    (the step kernels pass one per batch: no allocation per row)."""
     nx = x.shape[0]
-    buf = np.empty((7, nx))  # one allocation for the scratch vectors
-    f0, fe, f1, f2, f3, xt, xs = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6]
-    aux = np.empty(N_AUX)
-    wb = np.empty((5, 4))
-    lam, lam_e, w2, w3, w4 = wb[0], wb[1], wb[2], wb[3], wb[4]
-    c = np.empty((4, 7))
+    f0, fe, f1, f2, f3 = ws[0, :nx], ws[1, :nx], ws[2, :nx], ws[3, :nx], ws[4, :nx]
+    xt, xs, aux = ws[5, :nx], ws[6, :nx], ws[7]
+    lam, lam_e, w2, w3, w4 = ws[8, 0:4], ws[8, 4:8], ws[8, 8:12], ws[8, 12:16], ws[8, 16:20]
+    c = ws[9:13, 0:7]
     T = n * h
     _deriv_core(x, u, d, p, f0, aux, lam, True)
     t = 0.0
@@ -524,10 +549,16 @@ INTEGRATORS: dict[str, tuple[int, float, float]] = {
 @numba.njit(cache=True)
 def _integrate(x, u, d, p, h, n, method):
     """``n`` sub-steps of ``h`` s with the integrator ``method`` (INTEGRATORS code)."""
+    _integrate_ws(x, u, d, p, h, n, method, np.empty(WS_SHAPE))
+
+
+@numba.njit(cache=True)
+def _integrate_ws(x, u, d, p, h, n, method, ws):
+    """:func:`_integrate` with the scratch block ``ws`` (:data:`WS_SHAPE`) from the caller."""
     if method == 1:
-        _etd4_inplace(x, u, d, p, h, n)
+        _etd4_ws(x, u, d, p, h, n, ws)
     else:
-        _rk4_inplace(x, u, d, p, h, n)
+        _rk4_ws(x, u, d, p, h, n, ws)
 
 
 @numba.njit(cache=True)

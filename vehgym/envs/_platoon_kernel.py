@@ -58,6 +58,28 @@ def pre_step(a, u, x, ctrl, steer, umin, umax, dmax, ap_old, d_old):
 
 
 @numba.njit(cache=True)
+def _order_along_road(x):
+    """Vehicle indices by decreasing x[:, 0], ties in index order: ``np.argsort(-x[:, 0],
+    kind="mergesort")`` (stable; NaN last), as an insertion sort, which for a platoon's few,
+    nearly sorted vehicles skips the negated copy and merge sort's buffers."""
+    n = x.shape[0]
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        key = -x[i, 0]
+        j = i
+        while j > 0:
+            prev = -x[order[j - 1], 0]
+            # key < prev in numpy's order (NaN sorts last)
+            if key < prev or (prev != prev and key == key):
+                order[j] = order[j - 1]
+                j -= 1
+            else:
+                break
+        order[j] = i
+    return order
+
+
+@numba.njit(cache=True)
 def post_step(
     x,  # (N, 7) states (the prescribed leader already set)
     u,  # (N, 2) applied inputs
@@ -98,11 +120,9 @@ def post_step(
     if prescribed:
         acc[0] = a_lead_prescribed
     lx, lv, la = lead[0], lead[1], lead[2]
-    order = np.argsort(-x[:, 0], kind="mergesort")
-    px = np.empty(n)
-    py = np.empty(n)
-    pv = np.empty(n)
-    pa = np.empty(n)
+    order = _order_along_road(x)
+    buf = np.empty((5, n))  # one allocation for the five per-vehicle vectors
+    px, py, pv, pa, gerr = buf[0], buf[1], buf[2], buf[3], buf[4]
     has = np.zeros(n, dtype=np.bool_)
     for r in range(n):
         i = order[r]
@@ -112,7 +132,6 @@ def post_step(
             j = order[r - 1]
             px[i], py[i], pv[i], pa[i] = x[j, 0], x[j, 1], x[j, 3], acc[j]
             has[i] = True
-    gerr = np.empty(n)
     for i in range(n):
         if centre_spacing > 0.0:
             des = centre_spacing
@@ -188,8 +207,8 @@ def post_step(
     cost /= max(nc, 1)
 
     # ---- safety: footprint overlaps of any pair, corners beyond the road edges
-    ca = np.empty((4, 2))
-    cb = np.empty((4, 2))
+    cc = np.empty((8, 2))
+    ca, cb = cc[:4], cc[4:]
     reach = math.hypot(length, width)
     collision = False
     for i in range(n):

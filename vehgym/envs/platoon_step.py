@@ -372,7 +372,8 @@ def _step_rows(
             a[q] = v
         CLIPPED[r] += n_clipped
         pre_step(a, U[r], X[r], ctrl, steer, umin, umax, dmax, AP_OLD[r], D_OLD[r])
-        pm._rk4_batch(X[r], U[r], P[r : r + 1], h, n_sub)
+        # a prescribed leader is not integrated: its whole state is overwritten just below
+        pm._rk4_rows(X[r], U[r], P[r : r + 1], h, n_sub, 1 if prescribed else 0)
         K[r] += 1
         k = K[r]
         sc = SC[r]

@@ -123,16 +123,31 @@ def _dugoff_lateral(c_axle, alpha, f_max):
     return t
 
 
+@numba.njit(cache=True, inline="always")
+def _steer(u, p):
+    """(δ, cos δ, sin δ) of the held input: the road-wheel angle clipped to ±δ_max."""
+    dmax = p[P_DMAX]
+    delta = min(max(u[1], -dmax), dmax)
+    return delta, math.cos(delta), math.sin(delta)
+
+
 @numba.njit(cache=True)
 def _deriv(x, u, p, dx, aux):
     """ẋ = f(x, u; p) for one vehicle; fills ``dx`` (7) and ``aux`` (N_AUX)."""
+    delta, cd, sd = _steer(u, p)
+    _deriv_steer(x, u, p, dx, aux, delta, cd, sd)
+
+
+@numba.njit(cache=True, inline="always")
+def _deriv_steer(x, u, p, dx, aux, delta, cd, sd):
+    """:func:`_deriv` with the steer's (δ, cos δ, sin δ) from :func:`_steer`: the input is held
+    over a control step, so the integrator computes them once per vehicle and step instead of
+    once per RK4 stage (the same values, bit for bit)."""
     psi, vx, vy, r, ap = x[2], x[3], x[4], x[5], x[6]
     M, Iz, lf, lr, hg = p[P_M], p[P_IZ], p[P_LF], p[P_LR], p[P_HG]
     mu, g = p[P_MU], p[P_G]
     L = lf + lr
     ucmd = min(max(u[0], p[P_UMIN]), p[P_UMAX])
-    dmax = p[P_DMAX]
-    delta = min(max(u[1], -dmax), dmax)
 
     jerk = (ucmd - ap) / p[P_TAU]
     jm = p[P_JMAX]
@@ -159,7 +174,6 @@ def _deriv(x, u, p, dx, aux):
     fyf = _dugoff_lateral(2.0 * p[P_CF], alpha_f, fmax_f)
     fyr = _dugoff_lateral(2.0 * p[P_CR], alpha_r, fmax_r)
 
-    cd, sd = math.cos(delta), math.sin(delta)
     fbx_f = fxf * cd - fyf * sd
     fby_f = fxf * sd + fyf * cd
     vx_dot = r * vy + (fbx_f + fxr - FR) / M
@@ -194,6 +208,13 @@ def _deriv(x, u, p, dx, aux):
 @numba.njit(cache=True)
 def _rk4_batch(X, U, P, h, n):
     """Advance every vehicle (rows of X) by ``n`` RK4 steps of ``h`` s, inputs held (ZOH)."""
+    _rk4_rows(X, U, P, h, n, 0)
+
+
+@numba.njit(cache=True)
+def _rk4_rows(X, U, P, h, n, first):
+    """:func:`_rk4_batch` of the vehicles ``first``, ``first + 1``, ... (the vehicles are
+    independent here; the env skips a prescribed leader, whose state it overwrites)."""
     nx = X.shape[1]
     k1 = np.empty(nx)
     k2 = np.empty(nx)
@@ -202,21 +223,22 @@ def _rk4_batch(X, U, P, h, n):
     xt = np.empty(nx)
     aux = np.empty(N_AUX)
     multi = P.shape[0] > 1
-    for i in range(X.shape[0]):
+    for i in range(first, X.shape[0]):
         x = X[i]
         p = P[i] if multi else P[0]
         u = U[i]
+        delta, cd, sd = _steer(u, p)
         for _ in range(n):
-            _deriv(x, u, p, k1, aux)
+            _deriv_steer(x, u, p, k1, aux, delta, cd, sd)
             for j in range(nx):
                 xt[j] = x[j] + 0.5 * h * k1[j]
-            _deriv(xt, u, p, k2, aux)
+            _deriv_steer(xt, u, p, k2, aux, delta, cd, sd)
             for j in range(nx):
                 xt[j] = x[j] + 0.5 * h * k2[j]
-            _deriv(xt, u, p, k3, aux)
+            _deriv_steer(xt, u, p, k3, aux, delta, cd, sd)
             for j in range(nx):
                 xt[j] = x[j] + h * k3[j]
-            _deriv(xt, u, p, k4, aux)
+            _deriv_steer(xt, u, p, k4, aux, delta, cd, sd)
             for j in range(nx):
                 x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
             if x[3] < 0.0:

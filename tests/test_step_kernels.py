@@ -1,0 +1,102 @@
+"""Pieces the step kernels were rewritten for speed (issue 11, per-row kernels), each against an
+independent reference: the truck's analytic wheel Jacobian against finite differences of its
+own right-hand side, and the platoon's road order against numpy's stable argsort."""
+
+import numpy as np
+import pytest
+
+from vehgym.envs._platoon_kernel import _order_along_road
+from vehgym.models import truck as tm
+from vehgym.models.truck_params import TruckParams
+
+_P = TruckParams().to_array()
+_RW = TruckParams().r_w
+
+
+def _wheel_rates(x, u, d):
+    dx, aux, jac = np.empty(12), np.empty(tm.N_AUX), np.empty(4)
+    tm._deriv_core(x, u, d, _P, dx, aux, jac, False)
+    return dx
+
+
+def _state(vx, omegas, vy=0.0, r=0.0, phi=0.0):
+    x = np.zeros(12)
+    x[0], x[1], x[5], x[6] = vx, vy, r, phi
+    x[8:12] = omegas
+    return x
+
+
+# (state, input, disturbance): free rolling, braking near lock-up, driven rear wheels spinning
+# faster than the truck (κ's |r_w ω| branch), a hard turn on the friction ellipse, and a roll
+# that lifts the left wheels (their Jacobian is the bearing friction alone).
+CASES = {
+    "rolling": (_state(20.0, np.full(4, 20.0 / _RW)), [0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]),
+    "braking": (
+        _state(20.0, [20.0 / _RW, 20.0 / _RW, 17.0 / _RW, 15.5 / _RW]),
+        [0.0, 6000.0, 9000.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ),
+    "spinning": (
+        _state(10.0, [10.0 / _RW, 10.0 / _RW, 10.6 / _RW, 10.9 / _RW]),
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 14.0],
+    ),
+    "ellipse": (
+        _state(22.0, [22.0 / _RW, 22.0 / _RW, 19.0 / _RW, 18.0 / _RW], vy=-1.2, r=0.25),
+        [0.02, 4000.0, 4000.0],
+        [0.08, 0.0, 0.0, 0.0],
+    ),
+    "lifted": (
+        _state(20.0, np.full(4, 20.0 / _RW), phi=0.3),
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_truck_wheel_jacobian_matches_finite_differences(case):
+    """∂ω̇_i/∂ω_i from the shared Magic-Formula slope (with the friction ellipse and the slip
+    ratio's branch) equals the central difference of the RHS; asking for it changes nothing
+    else the RHS returns."""
+    x, u, d = (np.asarray(a, dtype=float) for a in CASES[case])
+    dx, aux, jac = np.empty(12), np.empty(tm.N_AUX), np.empty(4)
+    tm._deriv_core(x, u, d, _P, dx, aux, jac, True)
+    dx0, aux0 = np.empty(12), np.empty(tm.N_AUX)
+    tm._deriv_core(x, u, d, _P, dx0, aux0, dx0, False)
+    np.testing.assert_array_equal(dx, dx0)
+    np.testing.assert_array_equal(aux, aux0)
+    if case == "lifted":
+        assert aux[0] == 0.0 and aux[2] == 0.0
+        p = TruckParams()
+        assert jac[0] == jac[2] == pytest.approx(-p.b_w / p.J_w, rel=1e-12)
+    if case == "ellipse":  # the case must reach the ellipse on a braked wheel
+        fx, fy, fz = aux[6], aux[10], aux[2]
+        assert np.hypot(fx, fy) == pytest.approx(TruckParams().mu * fz, rel=1e-9)
+    for i in range(4):
+        e = 1e-6 * abs(x[8 + i])
+        xp, xm = x.copy(), x.copy()
+        xp[8 + i] += e
+        xm[8 + i] -= e
+        fd = (_wheel_rates(xp, u, d)[8 + i] - _wheel_rates(xm, u, d)[8 + i]) / (2 * e)
+        assert jac[i] == pytest.approx(fd, rel=2e-5, abs=1e-6), (case, i)
+
+
+def test_platoon_road_order_is_numpys_stable_argsort():
+    """The insertion sort equals ``np.argsort(-x, kind="mergesort")``: random positions, ties
+    (kept in index order), ±0, ±inf and NaN (last), 1 to 33 vehicles."""
+    rng = np.random.default_rng(0)
+    for t in range(400):
+        n = int(rng.integers(1, 34))
+        x = np.zeros((n, 7))
+        kind = t % 4
+        if kind == 0:
+            x[:, 0] = rng.normal(size=n)
+        elif kind == 1:
+            x[:, 0] = rng.integers(0, 3, n).astype(float)
+        elif kind == 2:  # a platoon in road order with jitter
+            x[:, 0] = -10.0 * np.arange(n) + rng.normal(0, 3, n)
+        else:
+            x[:, 0] = rng.choice([0.0, -0.0, 1.0, np.nan, np.inf, -np.inf], n)
+        want = np.argsort(-x[:, 0], kind="mergesort")
+        np.testing.assert_array_equal(_order_along_road(x), want)

@@ -100,3 +100,19 @@ def test_platoon_road_order_is_numpys_stable_argsort():
             x[:, 0] = rng.choice([0.0, -0.0, 1.0, np.nan, np.inf, -np.inf], n)
         want = np.argsort(-x[:, 0], kind="mergesort")
         np.testing.assert_array_equal(_order_along_road(x), want)
+
+
+def test_lateral_magic_formula_skips_the_inner_atan_only_where_it_drops_out():
+    """At E = 0 the compiled axle force takes the short form; it equals the full formula
+    −D sin(C atan(Bα − E(Bα − atan Bα))) evaluated in Python, bit for bit, and at E ≠ 0 the
+    full one is still used."""
+    import math
+
+    from vehgym.models.lateral import _mf
+
+    B, C, D = 8.5, 1.3, 7000.0
+    for E in (0.0, -1.5, 0.6):
+        for alpha in np.concatenate([np.linspace(-0.6, 0.6, 241), [0.0, -0.0, 1e-300]]):
+            ba = B * float(alpha)
+            want = -D * math.sin(C * math.atan(ba - E * (ba - math.atan(ba))))
+            assert _mf(float(alpha), B, C, E, D) == want, (E, alpha)

@@ -86,8 +86,14 @@ N_PARAMS = len(PACKED_ORDER)
 
 @numba.njit(cache=True, inline="always")
 def _mf(alpha: float, B: float, C: float, E: float, D: float) -> float:
-    """Lateral axle force for slip angle ``alpha`` (N, opposite to the slip: F = −MF(α))."""
+    """Lateral axle force for slip angle ``alpha`` (N, opposite to the slip: F = −MF(α)).
+
+    At E = 0 (the default tire) the inner atan drops out: ``ba − 0·(ba − atan ba)`` is ``ba``
+    exactly for every finite ``ba``, so skipping it changes no bit and saves 2 of the 11 libm
+    calls of an RHS evaluation."""
     ba = B * alpha
+    if E == 0.0:
+        return -D * math.sin(C * math.atan(ba))
     return -D * math.sin(C * math.atan(ba - E * (ba - math.atan(ba))))
 
 

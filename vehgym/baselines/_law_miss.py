@@ -116,6 +116,17 @@ def _find(h, act, na, askip, hs, hk, ap, ai):
 
 
 @numba.njit(cache=True)
+def _push_unique(ext, ne, c):  # pragma: no cover - compiled
+    """Append region ``c`` to the first ``ne`` extra candidates ``ext`` unless it is already
+    one of them; the new count (the caller checks the capacity)."""
+    for q in range(ne):
+        if ext[q] == c:
+            return ne
+    ext[ne] = c
+    return ne + 1
+
+
+@numba.njit(cache=True)
 def miss_prepare(theta, ist, lf, li, lay, F, f0, f, sense):  # pragma: no cover - compiled
     """f = Fθ + f0 into ``f``; DAQP's working set into ``sense`` (1: starts active): the set of
     the region the last walk reached, else of the last located region, else of the most
@@ -194,12 +205,7 @@ def miss_finish(
             for k in range(na):
                 c = _find(h ^ keys[act[k]], act, na, k, hs, hk, ap, ai)
                 if c >= 0 and ne < k_cand:
-                    dup = False
-                    for q in range(ne):
-                        dup |= ext[q] == c
-                    if not dup:
-                        ext[ne] = c
-                        ne += 1
+                    ne = _push_unique(ext, ne, c)
             # ... then those one constraint above, in stored order (collected, sorted, in
             # the tail of the scratch iw: at most m - na of them)
             cnt = 0
@@ -217,12 +223,7 @@ def miss_finish(
                 c = iw[start + q]
                 if ne >= k_cand:
                     break
-                dup = False
-                for p in range(ne):
-                    dup |= ext[p] == c
-                if not dup:
-                    ext[ne] = c
-                    ne += 1
+                ne = _push_unique(ext, ne, c)
         ist[I_NEXTRA] = ne
     for q in range(out.shape[0]):
         out[q] = base[q] + x[q]

@@ -756,29 +756,71 @@ class ExplicitLaw:
             ist[_pl.I_QPLAST] = 0
             self._set_anchor(-1, None, None)
             return -1, self.QP_FAILED
-        t = self._sets
-        j = miss_finish(
-            x,
-            lam,
-            theta,
-            ist,
-            self._lw,
-            lf,
-            li,
-            lay,
-            t.keys,
-            t.hs,
-            t.hk,
-            t.dh,
-            t.dk,
-            t.dt,
-            self._iw,
-            self.max_list_tests,
-            self.K_CANDIDATES,
-            base,
-            out,
+        j = self._miss_finish(
+            x, lam, theta, ist, self._lw, self._iw, self.max_list_tests, base, out
         )
         return j, self.QP_IN_REGION if j >= 0 else self.QP_OUTSIDE
+
+    def _miss_finish(
+        self,
+        x: np.ndarray,
+        lam: np.ndarray,
+        theta: np.ndarray,
+        ist: np.ndarray,
+        lw: np.ndarray,
+        iw: np.ndarray,
+        max_tests: int,
+        base: np.ndarray,
+        out: np.ndarray,
+    ) -> int:
+        """The compiled half after DAQP (:func:`._law_miss.miss_finish`) on this law's packed
+        arrays and active-set hash tables, with the given state and work buffers."""
+        t = self._sets
+        return int(
+            miss_finish(
+                x,
+                lam,
+                theta,
+                ist,
+                lw,
+                self._lf,
+                self._li,
+                self._lay,
+                t.keys,
+                t.hs,
+                t.hk,
+                t.dh,
+                t.dk,
+                t.dt,
+                iw,
+                max_tests,
+                self.K_CANDIDATES,
+                base,
+                out,
+            )
+        )
+
+    def warm_compiled_miss(self, n_out: int) -> None:
+        """Call both compiled halves of :meth:`solve_missed_into` once on copies of this law's
+        state and buffers (numba loads its cache at a signature's first call, which would
+        otherwise land in the first timed miss); no DAQP solve, nothing of the law changes."""
+        ist, lw = self._ist.copy(), self._lw.copy()
+        theta = np.zeros(self._F.shape[1])
+        miss_prepare(
+            theta,
+            ist,
+            self._lf,
+            self._li,
+            self._lay,
+            self._F,
+            self._f0,
+            self._fq.copy(),
+            self._sense.copy(),
+        )
+        x, lam = np.zeros(self._F.shape[0]), np.zeros(self._sense.size)
+        self._miss_finish(
+            x, lam, theta, ist, lw, self._iw.copy(), 0, np.zeros(n_out), np.zeros(n_out)
+        )
 
     # ------------------------------------------------------------------ storage
     def save(self, path: Path, key: str, meta: dict) -> None:

@@ -42,7 +42,6 @@ from pathlib import Path
 import numpy as np
 
 from . import _truck_empc_kernel as _kernel
-from ._law_miss import miss_finish, miss_prepare
 from ._truck_empc_kernel import FusedBuffers, truck_empc_finish, truck_empc_step
 from .explicit_mpc import AffineQP, ExplicitLaw, active_set_of, affine_qp, solve_exact
 from .truck_mpc import PAPER_DESIGN, TruckMPC, TruckMPCDesign
@@ -549,34 +548,7 @@ def _warm(fz: FusedBuffers, law: ExplicitLaw) -> None:
     args = (law._ist.copy(), law._lw.copy(), law._lf, law._li, law._lay)
     truck_empc_step(obs, 0, tab, fb, fz.ci, act, *args, law.max_walk, law.tol, 0)
     truck_empc_finish(np.zeros(fz.u_prev.size), obs, 0, tab, fb, fz.ci, act)
-    # the compiled miss path (law._hot is not touched: no DAQP solve here)
-    ist, lw, t = law._ist.copy(), law._lw.copy(), law._sets
-    th = np.zeros(law._F.shape[1])
-    miss_prepare(
-        th, ist, law._lf, law._li, law._lay, law._F, law._f0, law._fq.copy(), law._sense.copy()
-    )
-    m = law._sense.size
-    miss_finish(
-        np.zeros(law._F.shape[0]),
-        np.zeros(m),
-        th,
-        ist,
-        lw,
-        law._lf,
-        law._li,
-        law._lay,
-        t.keys,
-        t.hs,
-        t.hk,
-        t.dh,
-        t.dk,
-        t.dt,
-        law._iw.copy(),
-        0,
-        law.K_CANDIDATES,
-        np.zeros(fz.u_prev.size),
-        np.zeros(fz.u_prev.size),
-    )
+    law.warm_compiled_miss(fz.u_prev.size)  # law._hot untouched: no DAQP solve
     _WARMED.append(True)
 
 

@@ -24,7 +24,8 @@ sample's K CPU times is what the code needs, the rest is the machine (scheduler,
 cache state left by other jobs).  The report gives the raw max (machine jitter included) next
 to the max over samples of the per-sample minimum, and the same two numbers for a fixed
 compiled workload (:func:`_floor_work`, ~14 µs) timed the same way right after every sample:
-the VM's timing floor.
+the VM's timing floor.  Each row also names its slowest sample by that minimum (seed, sample
+index, its K times, answer source), so a slow sample can be replayed and looked into.
 """
 
 from __future__ import annotations
@@ -127,7 +128,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--held-out", type=int, default=20)
     ap.add_argument(
-        "--only", default="", help="run only the per-solve variants containing one of these (a,b)"
+        "--only",
+        default="",
+        help="run only the per-solve variants whose label contains one of these comma-separated "
+        "parts, e.g. 'daqp,bounded,all lists' (labels hold commas themselves: 'empc (bounded' "
+        "picks the bounded empc rows, ' estimator)' would pick every row with the estimator)",
     )
     ap.add_argument("--before", default="", help="git revision to compare the point location to")
     ap.add_argument("--cold-start", action="store_true", help="time make('empc') in new processes")
@@ -227,7 +232,8 @@ def main() -> None:
     # per variant and repeat: CPU times, sample identities, floor timings, sources, regions
     rec = {
         label: [
-            {"c": [], "ident": [], "floor": [], "src": [], "regions": []} for _ in range(replays)
+            {"c": [], "ident": [], "floor": [], "src": [], "regions": [], "where": []}
+            for _ in range(replays)
         ]
         for label in variants
     }
@@ -243,6 +249,7 @@ def main() -> None:
             times, cpu = _timed(ctrl, hits, record)
             rollout(gym.make("TruckRollover-v0", scenario=sc), ctrl, seed=seed)
             rr["c"] += cpu
+            rr["where"] += [(seed, s) for s in range(len(cpu))]
             if isinstance(ctrl, TruckEMPC):
                 rr["src"] += ctrl.sources
                 rr["regions"] += ctrl.regions
@@ -322,8 +329,22 @@ def _replay_report(rec: dict) -> None:
             f"      per-sample minimum over the {k} repeats (the code's cost): {q(cmin)}; "
             f"samples > 0.3 ms: {int(np.sum(cmin > 0.3))}"
         )
+        worst = int(np.argmax(cmin))
+        seed, sample = reps[0]["where"][worst]
+        line += (
+            f"\n      slowest per-sample minimum: seed {seed}, sample {sample} (repeats "
+            + ", ".join(f"{c:.4f}" for c in C[:, worst])
+            + " ms)"
+        )
         src = np.asarray(reps[0]["src"])
         if src.size == cmin.size:
+            names = {
+                ExplicitLaw.LOCATED: "located",
+                ExplicitLaw.QP_IN_REGION: "QP, in a stored region",
+                ExplicitLaw.QP_OUTSIDE: "QP, outside every stored region",
+                ExplicitLaw.QP_FAILED: "QP failed (implicit MPC)",
+            }
+            line += f", {names.get(int(src[worst]), int(src[worst]))}"
             hit = src == ExplicitLaw.LOCATED
             for name, m in (("located", hit), ("QP answers", ~hit)):
                 if m.any():

@@ -27,6 +27,7 @@ import numba
 import numpy as np
 
 from ..models import lateral as lm
+from ..models._jit import NO_REFCOUNT
 from ..models.lateral_params import STATE_NAMES
 from ..models.road_path import curvature_at, mean_curvature_grid
 from ._batch import non_finite_error, step_buffers
@@ -90,7 +91,7 @@ _C_VX, _C_DT, _C_H, _C_DS, _C_TERM_EY, _C_ALPHA_PEAK, _C_AY_MAX = 0, 1, 2, 3, 4,
 _C_DR_MAX, _C_COST_REF, _C_COST_CAP, _C_VIOL_PEN = 7, 8, 9, 10
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _observe_kernel(
     x,
     u,
@@ -189,6 +190,12 @@ class LateralStepConfig:
     x_max: np.ndarray  # (5,) half-widths of the state box
     obs_low: np.ndarray  # float32 bounds of the observation space
     obs_high: np.ndarray
+
+    @cached_property
+    def scratch(self) -> np.ndarray:
+        """The serial step kernel's scratch vector (written before it is read in every row, so
+        one per config serves every call; the parallel kernel allocates one per chunk)."""
+        return np.empty(scratch_size(lm.N_STATES, len(self.obs_low)))
 
     @cached_property
     def scalars(self) -> np.ndarray:
@@ -296,7 +303,7 @@ class LateralRows:
         self.CLIPPED[i] = other.CLIPPED[j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _observe_row(
     r, j, n_clipped, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, CLIPPED, c, xmax, lo,
     hi, dx, pv, OBS, INFO
@@ -347,19 +354,35 @@ def _observe_rows(
         )  # fmt: skip
 
 
-@numba.njit(cache=True)
+def scratch_size(n_states: int, n_obs: int) -> int:
+    """Length of :func:`_step_rows`' scratch vector: the derivative, the four RK4 stages, the
+    stage state and the saved state (``n_states`` each), the auxiliary outputs and the
+    ``n_obs - 6`` preview points."""
+    return 7 * n_states + lm.N_AUX + n_obs - 6
+
+
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _step_rows(
     rows, A, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, MAX_STEPS, TRUNC_STEPS,
-    CLIPPED, c, n_sub, xmax, lo, hi, OBS, INFO, REW, TERM, TRUNC
+    CLIPPED, c, n_sub, xmax, lo, hi, OBS, INFO, REW, TERM, TRUNC, W
 ):  # fmt: skip
     """One control step of rows ``rows`` (state rows) with actions ``A[j]`` into output rows
-    ``j``; returns the first ``j`` whose cost became non-finite, else -1.  The per-row body is
-    inline here, not a called per-row function: with ~28 array arguments such a call cost the
-    single env ~2-4 % of its step (bench_env_ab.py)."""
+    ``j``; returns the first ``j`` whose cost became non-finite, else -1.  ``W`` is scratch
+    (:func:`scratch_size` float64 entries, contents ignored).
+
+    The per-row body is inline here, not a called per-row function: with ~28 array arguments
+    such a call cost the single env ~2-4 % of its step (bench_env_ab.py).  Compiled without
+    numba's reference counting (``_nrt=False``: it allocates nothing, its caller owns every
+    array), as are the functions it calls: numba otherwise increfs and decrefs (atomically)
+    every array view it makes and every array argument of a callee that loops, and those
+    atomics were ~40 % of a row (perf: 2.7 -> 1.7 us per row at N = 64, same bits)."""
     vx, h, dr_max = c[_C_VX], c[_C_H], c[_C_DR_MAX]
     cost_ref, cost_cap, pen = c[_C_COST_REF], c[_C_COST_CAP], c[_C_VIOL_PEN]
-    dx = np.empty(X.shape[1])
-    pv = np.empty(OBS.shape[1] - 6)
+    nx = X.shape[1]
+    dx, k1, k2, k3 = W[:nx], W[nx : 2 * nx], W[2 * nx : 3 * nx], W[3 * nx : 4 * nx]
+    k4, xt, x0 = W[4 * nx : 5 * nx], W[5 * nx : 6 * nx], W[6 * nx : 7 * nx]
+    aux = W[7 * nx : 7 * nx + lm.N_AUX]
+    pv = W[7 * nx + lm.N_AUX : 7 * nx + lm.N_AUX + OBS.shape[1] - 6]
     for j in range(rows.shape[0]):
         r = rows[j]
         a0 = A[j, 0]
@@ -368,7 +391,10 @@ def _step_rows(
         CLIPPED[r] += n_clipped
         U[r] = a0 * dr_max
         m = SEGN[r]
-        lm._step_one(X[r], U[r], vx, P[r], SEG_S[r, :m], SEG_K[r, :m], SEG_DK[r, :m], h, n_sub)
+        lm._step_one_into(
+            X[r], U[r], vx, P[r], SEG_S[r, :m], SEG_K[r, :m], SEG_DK[r, :m], h, n_sub, k1, k2, k3,
+            k4, xt, x0, aux
+        )  # fmt: skip
         K[r] += 1
         _observe_row(
             r, j, n_clipped, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, CLIPPED, c,
@@ -407,12 +433,13 @@ def _step_rows_parallel(
     m = rows.shape[0]
     n_chunks = (m + chunk - 1) // chunk
     bad = np.full(n_chunks, -1, dtype=np.int64)
+    nw = 7 * X.shape[1] + lm.N_AUX + OBS.shape[1] - 6  # scratch_size, per chunk (thread)
     for q in numba.prange(n_chunks):
         a, b = q * chunk, min((q + 1) * chunk, m)
         j = _step_rows(
             rows[a:b], A[a:b], X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, MAX_STEPS,
             TRUNC_STEPS, CLIPPED, c, n_sub, xmax, lo, hi, OBS[a:b], INFO[a:b], REW[a:b],
-            TERM[a:b], TRUNC[a:b]
+            TERM[a:b], TRUNC[a:b], np.empty(nw)
         )  # fmt: skip
         if j >= 0:
             bad[q] = a + j
@@ -467,7 +494,7 @@ def step_rows(
         rew,
         term,
         trunc,
-        *((PARALLEL_CHUNK,) if par else ()),
+        PARALLEL_CHUNK if par else cfg.scratch,
     )
     if bad >= 0:
         r = int(rows[bad])

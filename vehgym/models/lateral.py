@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from ._jit import NO_REFCOUNT
 from .jacobian import central_jacobians
 from .lateral_params import PACKED_ORDER, LateralParams
 
@@ -97,7 +98,7 @@ def _mf(alpha: float, B: float, C: float, E: float, D: float) -> float:
     return -D * math.sin(C * math.atan(ba - E * (ba - math.atan(ba))))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _deriv(x, u, gamma, vx, p, dx, aux):
     """ẋ for one car at curvature ``gamma`` (1/m), speed ``vx`` (m/s); fills dx (6) and aux."""
     n = -x[0]
@@ -151,7 +152,7 @@ def _kappa(s, k, seg_s, seg_k, seg_dk):
     return seg_k[k] + seg_dk[k] * (s - seg_s[k])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _locate(s, seg_s):
     """Index of the segment containing ``s`` (clamped to the first/last segment)."""
     nseg = seg_s.shape[0]
@@ -161,10 +162,10 @@ def _locate(s, seg_s):
     return k
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _rk4_piece(x, u, vx, p, h, k, seg_s, seg_k, seg_dk, k1, k2, k3, k4, xt, aux):
     """One RK4 step of ``h`` s with the curvature locked to segment ``k``."""
-    nx = x.shape[0]
+    nx = N_STATES  # a compile-time trip count: LLVM unrolls the stage loops (~8 % of a step)
     _deriv(x, u, _kappa(x[5], k, seg_s, seg_k, seg_dk), vx, p, k1, aux)
     for j in range(nx):
         xt[j] = x[j] + 0.5 * h * k1[j]
@@ -183,13 +184,22 @@ def _rk4_piece(x, u, vx, p, h, k, seg_s, seg_k, seg_dk, k1, k2, k3, k4, xt, aux)
 def _step_one(x, u, vx, p, seg_s, seg_k, seg_dk, h, n):
     """Advance one state by ``n`` sub-steps of ``h`` s, splitting at curvature breakpoints."""
     nx = x.shape[0]
-    k1 = np.empty(nx)
-    k2 = np.empty(nx)
-    k3 = np.empty(nx)
-    k4 = np.empty(nx)
-    xt = np.empty(nx)
-    x0 = np.empty(nx)
-    aux = np.empty(N_AUX)
+    _step_one_into(
+        x, u, vx, p, seg_s, seg_k, seg_dk, h, n, np.empty(nx), np.empty(nx), np.empty(nx),
+        np.empty(nx), np.empty(nx), np.empty(nx), np.empty(N_AUX)
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, **NO_REFCOUNT)
+def _step_one_into(x, u, vx, p, seg_s, seg_k, seg_dk, h, n, k1, k2, k3, k4, xt, x0, aux):
+    """:func:`_step_one` with caller-owned scratch ``k1``..``k4``, ``xt``, ``x0`` (len(x)) and
+    ``aux`` (N_AUX), so that a kernel over many rows allocates them once.
+
+    Compiled without numba's reference counting (``_nrt=False``; it allocates nothing, and
+    every array it gets lives in its caller): each array argument of a compiled function that
+    loops is otherwise an atomic incref / decref pair per call, and those atomics were ~30 %
+    of a LateralTracking-v0 kernel row (perf).  The arithmetic is unchanged, so are its bits."""
+    nx = x.shape[0]
     nseg = seg_s.shape[0]
     k = _locate(x[5], seg_s)
     for _ in range(n):

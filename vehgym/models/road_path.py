@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from ._jit import NO_REFCOUNT
+
 __all__ = ["RoadPath", "mean_curvature_grid", "curvature_at"]
 
 
@@ -223,7 +225,7 @@ def _tables(a):
     return True, tab
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _heading_change(seg_s, seg_k, seg_dk, s):
     """∫₀ˢ γ dσ on the kernel arrays (the tail segment extends to +∞)."""
     th = 0.0
@@ -240,7 +242,7 @@ def _heading_change(seg_s, seg_k, seg_dk, s):
     return th
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def mean_curvature_grid(seg_s, seg_k, seg_dk, s0, ds, n, out):
     """out[j] = mean curvature over [s0 + j ds, s0 + (j+1) ds], j < n (1/m): Δheading / ds.
 
@@ -280,7 +282,7 @@ def mean_curvature_grid(seg_s, seg_k, seg_dk, s0, ds, n, out):
         prev = th
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def curvature_at(seg_s, seg_k, seg_dk, s):
     """Point curvature γ(s), 1/m, on the kernel arrays."""
     nseg = seg_s.shape[0]

@@ -462,11 +462,24 @@ def observe_rows(
 
 
 def step_rows(
-    s: LateralRows, actions: np.ndarray, rows: np.ndarray, cfg: LateralStepConfig, env_id: str
+    s: LateralRows,
+    actions: np.ndarray,
+    rows: np.ndarray,
+    cfg: LateralStepConfig,
+    env_id: str,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One control step of ``rows`` with finite, unclipped normalized ``actions``
-    (len(rows), 1): (observations, info columns, rewards, terminated, truncated)."""
-    obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), N_INFO)
+    (len(rows), 1): (observations, info columns, rewards, terminated, truncated).
+
+    ``out``: (info columns, rewards, terminated, truncated) arrays of ``len(rows)`` rows to
+    write and return instead of fresh ones (the single env reuses its own: it hands out only
+    copies of them); the observations are always a fresh array, as a caller may keep them."""
+    if out is None:
+        obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), N_INFO)
+    else:
+        obs = np.empty((len(rows), len(cfg.obs_low)), dtype=np.float32)
+        info, rew, term, trunc = out
     par = len(rows) >= PARALLEL_MIN_ROWS
     bad = (_step_rows_parallel if par else _step_rows)(
         rows,

@@ -129,6 +129,7 @@ from gymnasium import spaces
 from ..models import lateral as lm
 from ..models.lateral_params import PAPER_SPEED, LateralConstraints, LateralParams
 from ..models.road_path import mean_curvature_grid
+from ._batch import step_buffers
 from ._rendering import RenderMixin
 from ._validation import (
     check_action,
@@ -320,6 +321,10 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
         )
         self._ib = np.zeros(len(_INFO_KEYS))
         self._a = np.zeros((1, 1))  # the action as the kernel takes it
+        # the step kernel's info / reward / flag outputs, reused: step() returns only copies
+        # of them (the info dict, float, bool), so fresh arrays per step would be pure cost
+        _, info, rew, term, trunc = step_buffers(1, len(low), len(_INFO_KEYS))
+        self._out = (info, rew, term, trunc)
 
     # ------------------------------------------------------------------ what controllers read
     @property
@@ -435,7 +440,7 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
             check_action(ENV_ID, action, (1,))
             self._a[0, 0] = np.asarray(action, dtype=np.float64)[0]
         obs, info, reward, term, trunc = step_rows(
-            self._rows, self._a, _ROW0, self._step_cfg, ENV_ID
+            self._rows, self._a, _ROW0, self._step_cfg, ENV_ID, self._out
         )
         self._ib = info[0]
         if self.render_mode == "human":

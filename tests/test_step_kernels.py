@@ -1,6 +1,7 @@
 """Pieces the step kernels were rewritten for speed (issue 11, per-row kernels), each against an
 independent reference: the truck's analytic wheel Jacobian against finite differences of its
-own right-hand side, and the platoon's road order against numpy's stable argsort."""
+own right-hand side, and the platoon's road order against numpy's stable argsort; the lateral
+kernel's reused scratch and output arrays (issue 11 follow-up) against fresh ones."""
 
 import numpy as np
 import pytest
@@ -116,3 +117,64 @@ def test_lateral_magic_formula_skips_the_inner_atan_only_where_it_drops_out():
             ba = B * float(alpha)
             want = -D * math.sin(C * math.atan(ba - E * (ba - math.atan(ba))))
             assert _mf(float(alpha), B, C, E, D) == want, (E, alpha)
+
+
+def _lateral_batch(n):
+    import gymnasium as gym
+
+    venv = gym.make_vec(
+        "LateralTracking-v0", n, vectorization_mode="vector_entry_point", scenario="random"
+    )
+    venv.reset(seed=3)
+    rng = np.random.default_rng(5)
+    for _ in range(40):  # away from the start, some rows near their curvature breakpoints
+        venv.step(rng.uniform(-1.0, 1.0, (n, 1)))
+    return venv
+
+
+def test_lateral_step_kernel_never_reads_its_scratch_before_writing_it():
+    """The serial step kernel takes its plant / observation scratch from the config
+    (``LateralStepConfig.scratch``, reused by every call): its results are the same whatever
+    the scratch held before, NaN included, so no row sees another row's or call's leftovers."""
+    from vehgym.envs.lateral_step import step_rows
+
+    n = 12
+    venv = _lateral_batch(n)
+    core = venv.unwrapped.core
+    s, cfg = core._rows, core._cfg
+    saved = {k: v.copy() for k, v in vars(s).items() if isinstance(v, np.ndarray)}
+    rows = np.arange(n, dtype=np.int64)
+    actions = np.random.default_rng(9).uniform(-0.3, 0.3, (60, n, 1))
+    actions[:, ::3] *= 5.0  # some clipped
+    results, crossed = [], 0
+    for fill in (0.0, np.nan, 1e300):
+        for k, v in saved.items():
+            getattr(s, k)[...] = v
+        out = []
+        for a in actions:  # 60 steps: some rows cross a curvature breakpoint (split sub-step)
+            seg_before = [np.searchsorted(s.road(i)[0], s.X[i, 5], "right") for i in rows]
+            cfg.scratch[:] = fill
+            out += [b.copy() for b in step_rows(s, a, rows, cfg, "test")] + [s.X.copy()]
+            seg_after = [np.searchsorted(s.road(i)[0], s.X[i, 5], "right") for i in rows]
+            crossed += sum(x != y for x, y in zip(seg_before, seg_after, strict=True))
+        results.append(out)
+    assert crossed >= 3  # the breakpoint path (its saved state x0) was exercised
+    for other in results[1:]:
+        for a, b in zip(results[0], other, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_lateral_single_env_step_outputs_are_not_overwritten_by_the_next_step():
+    """The single env reuses its kernel's info / reward / flag arrays between steps; what a step
+    returned (observation, reward, flags, info dict) must not change when the env steps on."""
+    import gymnasium as gym
+
+    env = gym.make("LateralTracking-v0", scenario="random")
+    env.reset(seed=1)
+    obs, rew, term, trunc, info = env.step(np.array([0.7], dtype=np.float32))
+    kept = (obs.copy(), rew, term, trunc, dict(info))
+    for a in (-1.0, 0.3, 2.0):
+        env.step(np.array([a], dtype=np.float32))
+    np.testing.assert_array_equal(obs, kept[0])
+    assert (rew, term, trunc) == kept[1:4]
+    assert info == kept[4] and all(type(v) is float for v in info.values())

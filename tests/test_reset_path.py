@@ -63,6 +63,26 @@ def test_road_path_tables_equal_the_per_segment_sums():
                              (1.75, 5e-4, 5e-4))  # fmt: skip
 
 
+def test_piecewise_constant_builds_the_same_path_as_the_constructor():
+    """``piecewise_constant`` builds its path without the constructor's tuple → array round
+    trip (``RoadPath._from_array``); the object is the one ``RoadPath(segments)`` makes: equal
+    fields and hash, the default pose, the same kernel arrays bit for bit, still frozen."""
+    import dataclasses
+
+    rng = np.random.default_rng(11)
+    for m in (1, 2, 9, 30):
+        b = np.concatenate([[0.0], np.cumsum(rng.uniform(0.5, 150.0, m - 1))])
+        v = rng.uniform(-0.01, 0.01, m)
+        path = RoadPath.piecewise_constant(b, v, float(b[-1] + rng.uniform(1.0, 50.0)))
+        ref = RoadPath(path.segments)
+        assert path == ref and hash(path) == hash(ref) and repr(path) == repr(ref)
+        assert (path.x0, path.y0, path.theta0) == (ref.x0, ref.y0, ref.theta0) == (0.0, 0.0, 0.0)
+        for got, want in zip(path.kernel_arrays, ref.kernel_arrays, strict=True):
+            assert got.flags.c_contiguous and got.tolist() == want.tolist()
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            path.x0 = 1.0  # type: ignore[misc]
+
+
 @pytest.mark.parametrize(
     ("segments", "message"),
     [

@@ -224,6 +224,12 @@ class RowEnvBatch:
         truncated)."""
         raise NotImplementedError
 
+    def _reset_env(self, env: Any, seed: int | None, options: dict | None) -> tuple[Any, Any]:
+        """Start a new episode in sub-env ``env``: ``env.reset(seed=seed, options=options)``'s
+        (observation, info).  An env whose :meth:`_reset_info_column` reads the single env's
+        own info columns may skip building the info dict (return ``None`` for it)."""
+        return env.reset(seed=seed, options=options)
+
     # ------------------------------------------------------------------ BatchCore
     def _reset_info_column(self, env: Any, info: dict[str, Any]) -> Any:
         """The info columns (in :attr:`info_keys` order) of sub-env ``env`` just reset, whose
@@ -266,7 +272,7 @@ class RowEnvBatch:
         info_t, obs_t, envs = self._info_t, self._obs, self._envs
         for i, seed in zip(np.asarray(rows).tolist(), seeds, strict=True):
             env = envs[i]
-            obs, info = env.reset(seed=seed, options=options)  # into the batch's row i
+            obs, info = self._reset_env(env, seed, options)  # into the batch's row i
             if not self._linked(env):
                 # its reset grew its one-row table: copy the row in (the batch grows its
                 # table as the single env did), then view the new arrays again.  The copy

@@ -38,7 +38,12 @@ class LateralTrackingBatch(RowEnvBatch):
     def _info_keys(self, env: LateralTrackingEnv) -> tuple[str, ...]:
         return INFO_KEYS
 
-    def _reset_info_column(self, env: LateralTrackingEnv, info: dict[str, Any]) -> np.ndarray:
+    def _reset_env(
+        self, env: LateralTrackingEnv, seed: int | None, options: dict | None
+    ) -> tuple[np.ndarray, None]:
+        return env._start(seed, options), None  # reset() without its info dict
+
+    def _reset_info_column(self, env: LateralTrackingEnv, info: Any) -> np.ndarray:
         return env._ib  # the reset's info columns, in INFO_KEYS order (its _observe at reset)
 
     def _kernel(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -393,6 +393,16 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs = self._start(seed, options)
+        if self.render_mode == "human":
+            self.render()
+        return obs, self._info()
+
+    def _start(self, seed: int | None, options: dict | None) -> np.ndarray:
+        """:meth:`reset` without its info dict and rendering: the new episode's observation
+        (its info columns in ``self._ib``).  The native vector env starts sub-envs with it: it
+        reads the columns, so building the dict would be ~10 % of a sub-env's reset for
+        nothing."""
         super().reset(seed=seed)
         if options:
             reject_unknown_kwargs(
@@ -424,10 +434,7 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
             self._max_steps,
             self._max_steps,
         )
-        obs = self._observe()
-        if self.render_mode == "human":
-            self.render()
-        return obs, self._info()
+        return self._observe()
 
     def step(self, action):
         if self.scenario is None:

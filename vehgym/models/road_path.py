@@ -89,7 +89,23 @@ class RoadPath:
         if code == 2:
             raise ValueError(f"length {length} must exceed the last break {b[-1]}")
         assert segs is not None
-        return cls(tuple(map(tuple, segs.tolist())))
+        return cls._from_array(segs)
+
+    @classmethod
+    def _from_array(cls, a: np.ndarray) -> RoadPath:
+        """The path of segments ``a`` ((m, 3) float64, m >= 1) at the default pose: the same
+        object as ``cls(tuple(map(tuple, a.tolist())))`` without that constructor's tuple →
+        array round trip (``__post_init__`` would convert the tuples back to ``a``, value for
+        value): ~5 µs of a random road's ~8 µs path (``piecewise_constant``), per reset."""
+        ok, tab = _tables(a)
+        if not ok:  # the constructor's per-segment checks raise with their messages
+            return cls(tuple(map(tuple, a.tolist())))
+        path = object.__new__(cls)
+        object.__setattr__(path, "segments", tuple(map(tuple, a.tolist())))
+        for name in ("x0", "y0", "theta0"):  # the pose's defaults (class attributes)
+            object.__setattr__(path, name, getattr(cls, name))
+        object.__setattr__(path, "_arrays", (tab[0], tab[1], tab[2]))
+        return path
 
     @classmethod
     def from_samples(cls, s: np.ndarray, gamma: np.ndarray, **pose: float) -> RoadPath:

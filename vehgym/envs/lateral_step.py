@@ -372,10 +372,10 @@ def _step_rows(
 
     The per-row body is inline here, not a called per-row function: with ~28 array arguments
     such a call cost the single env ~2-4 % of its step (bench_env_ab.py).  Compiled without
-    numba's reference counting (``_nrt=False``: it allocates nothing, its caller owns every
+    numba's reference counting (``NO_REFCOUNT``: it allocates nothing, its caller owns every
     array), as are the functions it calls: numba otherwise increfs and decrefs (atomically)
     every array view it makes and every array argument of a callee that loops, and those
-    atomics were ~40 % of a row (perf: 2.7 -> 1.7 us per row at N = 64, same bits)."""
+    atomics were ~40 % of a row (2.7 -> 1.6 us per row at N = 64, same bits; README)."""
     vx, h, dr_max = c[_C_VX], c[_C_H], c[_C_DR_MAX]
     cost_ref, cost_cap, pen = c[_C_COST_REF], c[_C_COST_CAP], c[_C_VIOL_PEN]
     nx = X.shape[1]

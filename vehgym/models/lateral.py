@@ -195,10 +195,11 @@ def _step_one_into(x, u, vx, p, seg_s, seg_k, seg_dk, h, n, k1, k2, k3, k4, xt, 
     """:func:`_step_one` with caller-owned scratch ``k1``..``k4``, ``xt``, ``x0`` (len(x)) and
     ``aux`` (N_AUX), so that a kernel over many rows allocates them once.
 
-    Compiled without numba's reference counting (``_nrt=False``; it allocates nothing, and
+    Compiled without numba's reference counting (``NO_REFCOUNT``; it allocates nothing, and
     every array it gets lives in its caller): each array argument of a compiled function that
-    loops is otherwise an atomic incref / decref pair per call, and those atomics were ~30 %
-    of a LateralTracking-v0 kernel row (perf).  The arithmetic is unchanged, so are its bits."""
+    loops is otherwise an atomic incref / decref pair per call; with those of its callees and of
+    the observation they were ~40 % of a LateralTracking-v0 kernel row (perf, README).  The
+    arithmetic is unchanged, so are its bits."""
     nx = x.shape[0]
     nseg = seg_s.shape[0]
     k = _locate(x[5], seg_s)

@@ -187,3 +187,48 @@ def test_sub_env_tables_are_views_of_the_batch_and_a_copy_keeps_its_own():
         obs, _, te, tr, _ = single.step(a)
         done = te or tr
     assert np.array_equal(obs, ref[-1][0][1])
+
+
+def test_lateral_rows_start_writes_the_row_and_grows_the_road_table():
+    """``LateralRows.start`` (one compiled call, ``_start_row``) stores exactly the values it is
+    given in row ``i`` only, grows the road table for a longer road, and refuses a state,
+    parameter vector or road of the wrong length instead of writing past the row."""
+    from vehgym.envs.lateral_step import LateralRows
+    from vehgym.models import lateral as lm
+
+    rng = np.random.default_rng(2)
+    rows = LateralRows.zeros(3, segments=2)
+    for v in vars(rows).values():
+        v[...] = rng.uniform(1, 9, v.shape) if v.dtype == float else rng.integers(1, 9, v.shape)
+    before = {k: v.copy() for k, v in vars(rows).items()}
+    x0, p = rng.normal(size=lm.N_STATES), rng.normal(size=lm.N_PARAMS)
+    road = tuple(rng.normal(size=5) for _ in range(3))
+    rows.start(1, x0, p, road, True, 1200, 900)
+    assert rows.SEG_S.shape == (3, 5)
+    for i in (0, 2):  # the other rows keep their values (road tables padded with zeros)
+        for k, v in vars(rows).items():
+            old = before[k][i]
+            assert v[i].tolist() == (old.tolist() + [0.0] * (v.shape[1] - old.shape[0])
+                                     if k.startswith("SEG_") else old.tolist())  # fmt: skip
+    for name, arr in zip(("SEG_S", "SEG_K", "SEG_DK"), road, strict=True):
+        assert getattr(rows, name)[1].tolist() == arr.tolist()
+    assert rows.X[1].tolist() == x0.tolist() and rows.P[1].tolist() == p.tolist()
+    assert (rows.SEGN[1], rows.U[1], rows.OUTSIDE[1], rows.K[1]) == (5, 0.0, 1.0, 0)
+    assert (rows.MAX_STEPS[1], rows.TRUNC_STEPS[1], rows.CLIPPED[1]) == (1200, 900, 0)
+    short = tuple(a[:3] for a in road)
+    rows.start(2, x0, p, short, False, 5, 5)  # a shorter road: the row's first 3 entries
+    assert rows.SEGN[2] == 3 and rows.road(2)[0].tolist() == road[0][:3].tolist()
+    for bad in ((x0[:5], p, road), (x0, p[:-1], road), (x0, p, (road[0], road[1][:4], road[2]))):
+        with pytest.raises(ValueError, match="mismatch|different lengths"):
+            rows.start(0, *bad, False, 5, 5)
+
+
+def test_lateral_episode_length_follows_the_scenario_duration():
+    """The step count is recounted whenever a reset's scenario lasts differently (it is cached
+    for equal durations): 20 s ``step`` and 30 s ``paper`` roads in turn."""
+    import gymnasium as gym
+
+    env = gym.make("LateralTracking-v0", scenario="paper").unwrapped
+    for spec, want in (("step", 800), ("paper", 1200), ("step", 800), ("random", 1200)):
+        env.reset(seed=0, options={"scenario": spec})
+        assert env.max_steps == want and env._rows.MAX_STEPS[0] == want

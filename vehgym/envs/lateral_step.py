@@ -216,6 +216,35 @@ class LateralStepConfig:
         )
 
 
+@numba.njit(cache=True, **NO_REFCOUNT)
+def _start_row(
+    i, x0, params, seg_s, seg_k, seg_dk, outside, max_steps, trunc_steps, X, U, P, SEG_S, SEG_K,
+    SEG_DK, SEGN, OUTSIDE, K, MAX_STEPS, TRUNC_STEPS, CLIPPED
+):  # fmt: skip
+    """Row ``i`` of a :class:`LateralRows` table starts an episode (:meth:`LateralRows.start`,
+    whose road table is already wide enough): the same values its numpy item writes stored."""
+    m = seg_s.shape[0]
+    if x0.shape[0] != X.shape[1] or params.shape[0] != P.shape[1] or m > SEG_S.shape[1]:
+        raise ValueError("LateralRows.start: state, parameter or road length mismatch")
+    if seg_k.shape[0] != m or seg_dk.shape[0] != m:
+        raise ValueError("LateralRows.start: road arrays of different lengths")
+    for j in range(m):
+        SEG_S[i, j] = seg_s[j]
+        SEG_K[i, j] = seg_k[j]
+        SEG_DK[i, j] = seg_dk[j]
+    SEGN[i] = m
+    for j in range(X.shape[1]):
+        X[i, j] = x0[j]
+    U[i] = 0.0
+    for j in range(P.shape[1]):
+        P[i, j] = params[j]
+    OUTSIDE[i] = outside
+    K[i] = 0
+    MAX_STEPS[i] = max_steps
+    TRUNC_STEPS[i] = trunc_steps
+    CLIPPED[i] = 0
+
+
 @dataclass
 class LateralRows:
     """Per-sub-env arrays (see the module docstring); road tables grow to the longest road."""
@@ -270,16 +299,13 @@ class LateralRows:
             self.SEG_S = np.pad(self.SEG_S, pad)
             self.SEG_K = np.pad(self.SEG_K, pad)
             self.SEG_DK = np.pad(self.SEG_DK, pad)
-        self.SEG_S[i, :m], self.SEG_K[i, :m], self.SEG_DK[i, :m] = road
-        self.SEGN[i] = m
-        self.X[i] = x0
-        self.U[i] = 0.0
-        self.P[i] = params
-        self.OUTSIDE[i] = 1.0 if outside else 0.0
-        self.K[i] = 0
-        self.MAX_STEPS[i] = max_steps
-        self.TRUNC_STEPS[i] = trunc_steps
-        self.CLIPPED[i] = 0
+        # one compiled call writes the row (the ~10 numpy item / slice writes it replaces were
+        # ~6 µs of a sub-env reset between steps, ~2 µs in a tight loop)
+        _start_row(
+            i, x0, params, road[0], road[1], road[2], 1.0 if outside else 0.0, max_steps,
+            trunc_steps, self.X, self.U, self.P, self.SEG_S, self.SEG_K, self.SEG_DK, self.SEGN,
+            self.OUTSIDE, self.K, self.MAX_STEPS, self.TRUNC_STEPS, self.CLIPPED
+        )  # fmt: skip
 
     def road(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Row ``i``'s road kernel arrays (views)."""
@@ -340,13 +366,16 @@ def _observe_row(
     ib[_I_CLIP_TOTAL] = CLIPPED[r]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _observe_rows(
     rows, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, CLIPPED, c, xmax, lo, hi, OBS,
-    INFO
+    INFO, W
 ):  # fmt: skip
-    dx = np.empty(X.shape[1])
-    pv = np.empty(OBS.shape[1] - 6)
+    """Observation and info of rows ``rows`` into ``OBS[j]`` / ``INFO[j]``; ``W`` is
+    :func:`_step_rows`' scratch (its derivative and preview parts are used)."""
+    nx = X.shape[1]
+    dx = W[:nx]
+    pv = W[7 * nx + lm.N_AUX : 7 * nx + lm.N_AUX + OBS.shape[1] - 6]
     for j in range(rows.shape[0]):
         _observe_row(
             rows[j], j, 0, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, CLIPPED, c,
@@ -453,10 +482,11 @@ def observe_rows(
     s: LateralRows, rows: np.ndarray, cfg: LateralStepConfig
 ) -> tuple[np.ndarray, np.ndarray]:
     """(observations, info columns) of freshly started rows (their AUX computed here)."""
-    obs, info, _, _, _ = step_buffers(len(rows), len(cfg.obs_low), N_INFO)
+    obs = np.empty((len(rows), len(cfg.obs_low)), dtype=np.float32)
+    info = np.empty((len(rows), N_INFO))
     _observe_rows(
         rows, s.X, s.U, s.AUX, s.P, s.SEG_S, s.SEG_K, s.SEG_DK, s.SEGN, s.OUTSIDE, s.K, s.CLIPPED,
-        cfg.scalars, cfg.x_max, cfg.obs_low, cfg.obs_high, obs, info
+        cfg.scalars, cfg.x_max, cfg.obs_low, cfg.obs_high, obs, info, cfg.scratch
     )  # fmt: skip
     return obs, info
 

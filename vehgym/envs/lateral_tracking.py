@@ -297,6 +297,7 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
 
         self.scenario: LateralScenario | None = None
+        self._steps_for: float | None = None  # the duration self._max_steps was counted for
         self._renderer = None
         self._term_ey = self.termination_multiple * self.constraints.e_y_max
         # The state lives in a one-row table stepped by the kernel the vector env also uses
@@ -415,7 +416,10 @@ class LateralTrackingEnv(RenderMixin, gym.Env):
             spec, self.np_random, self.v_x, self.constraints.gamma_max, self.curvature_scale
         )
         self._arrays = self.scenario.path.kernel_arrays
-        self._max_steps = episode_steps(ENV_ID, self.scenario.duration, self.dt)
+        d = self.scenario.duration
+        if d != self._steps_for:  # every random road lasts the same: its count is known
+            self._max_steps = episode_steps(ENV_ID, d, self.dt)
+            self._steps_for = d
         x = np.zeros(lm.N_STATES)
         if options and "state" in options:
             x0 = np.asarray(options["state"], dtype=float).ravel()

@@ -178,3 +178,18 @@ def test_lateral_single_env_step_outputs_are_not_overwritten_by_the_next_step():
     np.testing.assert_array_equal(obs, kept[0])
     assert (rew, term, trunc) == kept[1:4]
     assert info == kept[4] and all(type(v) is float for v in info.values())
+
+
+def test_refcount_option_only_where_numba_knows_it():
+    """``NO_REFCOUNT`` passes numba's private ``_nrt`` only where the CPU target options know
+    it, so a numba without it still compiles the kernels (with reference counting)."""
+    from numba.core.cpu import CPUTargetOptions
+
+    from vehgym.models._jit import NO_REFCOUNT, refcount_off_options
+
+    class WithoutNrt:
+        pass
+
+    assert refcount_off_options(WithoutNrt) == {}
+    assert refcount_off_options(CPUTargetOptions) == {"_nrt": False}
+    assert NO_REFCOUNT == {"_nrt": False}  # this numba has it: the kernels run without refcounts

@@ -83,6 +83,49 @@ def test_truck_wheel_jacobian_matches_finite_differences(case):
         assert jac[i] == pytest.approx(fd, rel=2e-5, abs=1e-6), (case, i)
 
 
+@pytest.mark.parametrize("integrator", ["etdrk4", "rk4"])
+def test_truck_step_kernel_never_reads_its_scratch_before_writing_it(integrator):
+    """The serial truck step kernel takes its integrator block, derivative and info extras from
+    the config (``TruckStepConfig.scratch``, reused by every call and row): its results are the
+    same whatever the scratch held before, NaN included, with brakes switching on and off (the
+    exponential integrator's shortened, redone sub-steps) and clipped actions."""
+    import gymnasium as gym
+
+    from vehgym.envs.truck_step import step_rows
+
+    n = 12
+    venv = gym.make_vec(
+        "TruckRollover-v0",
+        n,
+        vectorization_mode="vector_entry_point",
+        scenario="random",
+        integrator=integrator,
+    )
+    venv.reset(seed=3)
+    core = venv.unwrapped.core
+    s, cfg = core._rows, core._cfg
+    saved = {k: v.copy() for k, v in vars(s).items() if isinstance(v, np.ndarray)}
+    rows = np.arange(n, dtype=np.int64)
+    actions = np.random.default_rng(9).uniform(-1.0, 1.0, (60, n, 3))
+    actions[:, ::3] *= 1.5  # some clipped
+    results, braked = [], 0
+    for fill in (0.0, np.nan, 1e300):
+        for k, v in saved.items():
+            getattr(s, k)[...] = v
+        out = []
+        for a in actions:
+            cfg.scratch[...] = fill
+            out += [b.copy() for b in step_rows(s, a, rows, cfg, "test")] + [s.X.copy()]
+            braked += int(np.sum(s.U[:, 1:] > 0.0))
+        results.append(out)
+    assert braked > 0
+    assert all(np.isfinite(b).all() for b in results[0])  # no NaN leaked in the first place
+    for other in results[1:]:
+        for a, b in zip(results[0], other, strict=True):
+            np.testing.assert_array_equal(a, b)
+    venv.close()
+
+
 def test_platoon_road_order_is_numpys_stable_argsort():
     """The insertion sort equals ``np.argsort(-x, kind="mergesort")``: random positions, ties
     (kept in index order), ±0, ±inf and NaN (last), 1 to 33 vehicles."""

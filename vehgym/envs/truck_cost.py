@@ -18,6 +18,8 @@ from dataclasses import dataclass, fields
 import numba
 import numpy as np
 
+from ..models._jit import NO_REFCOUNT
+
 __all__ = ["COST_FIELDS", "TruckCostWeights", "stage_cost_kernel"]
 
 #: Order of the cost weights in the kernel's weight vector (TruckCostWeights field names).
@@ -35,7 +37,7 @@ COST_FIELDS = (
 )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def stage_cost_kernel(w, lateral_error, ltr, d_delta_r, d_rho_rl, d_rho_rr, rho_rl, rho_rr):
     """Unscaled stage cost ℓ with the weights ``w`` in :data:`COST_FIELDS` order (compiled, so
     the env's step kernel and :meth:`TruckCostWeights.stage_cost` share one definition)."""

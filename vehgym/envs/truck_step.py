@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 from ..models import truck as tm
+from ..models._jit import NO_REFCOUNT
 from ..models.truck_params import N_PARAMS
 from ._batch import non_finite_error, step_buffers
 from ._validation import check_action
@@ -70,6 +71,12 @@ _A = {name: i for i, name in enumerate(tm.AUX_NAMES)}
 _LTR_DYN, _LTR_FORCE, _A_Y = _A["ltr_dynamic"], _A["ltr_force"], _A["a_y"]
 _P_MU, _P_G, _P_VMIN, _P_RW = tm.P_MU, tm.P_G, tm.P_VMIN, tm.P_RW
 
+#: Shape of the serial step kernel's scratch block (:attr:`TruckStepConfig.scratch`): the
+#: integrator's block (rows ``0 .. WS_SHAPE[0] - 1``), then the derivative (row ``WS_SHAPE[0]``,
+#: ``N_STATES`` entries) and the six ``extras`` of :func:`_describe` (the next row).
+_WS_ROWS = tm.WS_SHAPE[0]
+SCRATCH_SHAPE = (_WS_ROWS + 2, tm.WS_SHAPE[1])
+
 
 @dataclass(frozen=True)
 class TruckStepConfig:
@@ -89,6 +96,13 @@ class TruckStepConfig:
     nominal: np.ndarray  # [mu, g, v_min] of the nominal parameters (the observed yaw limit)
     weights: np.ndarray  # TruckCostWeights.as_vector() (truck_cost.COST_FIELDS order)
     method: int = 0  # plant integrator, vehgym.models.truck.INTEGRATORS code (0: RK4)
+
+    @cached_property
+    def scratch(self) -> np.ndarray:
+        """The serial step kernel's scratch block (:data:`SCRATCH_SHAPE`; every entry is
+        written before it is read in each row, so one per config serves every call; the
+        parallel kernel allocates one per chunk)."""
+        return np.empty(SCRATCH_SHAPE)
 
     @cached_property
     def scalars(self) -> np.ndarray:
@@ -197,7 +211,7 @@ def _put(OBS, j, q, value, low, high):
     return 1 if c != v else 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _observe(r, j, X, AUX, YREF, DF, K, PREV, nominal, stride, points, low, high, OBS):
     """Observation of row ``r`` into ``OBS[j]``; returns the number of clipped entries."""
     k = K[r]
@@ -224,7 +238,7 @@ def _observe(r, j, X, AUX, YREF, DF, K, PREV, nominal, stride, points, low, high
     return n
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _describe(r, j, X, U, AUX, P, YREF, DF, K, LIFT, CLIPPED, dt, extras, INFO):
     """info row of sub-env ``r`` into ``INFO[j]``; ``extras`` = (cost, rollover, departure,
     stalled, action_clipped, obs_clipped)."""
@@ -293,7 +307,7 @@ def _observe_rows(
         _describe(r, j, X, U, AUX, P, YREF, DF, K, LIFT, CLIPPED, c[0], extras, INFO)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _step_row(
     j,
     r,
@@ -383,9 +397,11 @@ def _step_row(
 #: development machine, the threads made N = 64 3x slower (they wait for each other) and
 #: N = 1024 1.2x faster: hence the high threshold; NUMBA_NUM_THREADS=1 turns them off.
 PARALLEL_MIN_ROWS = 256
+#: Rows per chunk of the parallel kernel (one scratch block per chunk).
+PARALLEL_CHUNK = 16
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _first_bad_action(A):
     """Index of the first row of ``A`` with a NaN/inf entry, or -1."""
     for j in range(A.shape[0]):
@@ -395,7 +411,7 @@ def _first_bad_action(A):
     return -1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _step_rows(
     rows,
     A,
@@ -426,14 +442,26 @@ def _step_rows(
     REW,
     TERM,
     TRUNC,
+    W,
 ):
+    """One control step of rows ``rows`` with actions ``A[j]`` into output rows ``j``; returns
+    the first ``j`` whose plant state became non-finite, ``-2 - j`` for a non-finite action
+    ``A[j]`` (no row stepped), else -1.  ``W``: scratch (:data:`SCRATCH_SHAPE`, contents
+    ignored).
+
+    Compiled without numba's reference counting (``_nrt=False``: it allocates nothing, its
+    caller owns every array), as is everything it calls (the row step, observation, info,
+    cost, integrators and right-hand side): numba otherwise increfs and decrefs, atomically,
+    every array view a function makes and every array argument of a callee that loops (7
+    arrays per right-hand side, ~24 right-hand sides per row), and those atomics were ~40 % of
+    a row (perf, issue 11 follow-up); same arithmetic, same bits."""
     # NaN/inf actions are refused before any row moves (the caller raises, naming the entries).
     bad_a = _first_bad_action(A)
     if bad_a >= 0:
         return -2 - bad_a
-    dx = np.empty(X.shape[1])
-    extras = np.zeros(6)
-    ws = np.empty(tm.WS_SHAPE)
+    ws = W[:_WS_ROWS]
+    dx = W[_WS_ROWS, : X.shape[1]]
+    extras = W[_WS_ROWS + 1, :6]
     for j in range(rows.shape[0]):
         if _step_row(
             j,
@@ -505,52 +533,58 @@ def _step_rows_parallel(
     REW,
     TERM,
     TRUNC,
+    chunk,
 ):
-    """:func:`_step_rows` over the rows in parallel (``prange``; rows are independent)."""
+    """:func:`_step_rows` over the rows in parallel (``prange`` over chunks of ``chunk`` rows,
+    one scratch block each; rows are independent).  Every row is stepped; the first bad one is
+    reported."""
     bad_a = _first_bad_action(A)
     if bad_a >= 0:
         return -2 - bad_a
     m = rows.shape[0]
     bad = np.zeros(m, dtype=np.bool_)
-    for j in numba.prange(m):
-        dx = np.empty(X.shape[1])
-        extras = np.zeros(6)
-        ws = np.empty(tm.WS_SHAPE)
-        bad[j] = _step_row(
-            j,
-            rows[j],
-            A,
-            X,
-            U,
-            AUX,
-            P,
-            D,
-            YREF,
-            DF,
-            K,
-            MAX_STEPS,
-            TRUNC_STEPS,
-            PREV,
-            LIFT,
-            CLIPPED,
-            c,
-            n_sub,
-            method,
-            w,
-            nominal,
-            stride,
-            points,
-            low,
-            high,
-            OBS,
-            INFO,
-            REW,
-            TERM,
-            TRUNC,
-            dx,
-            extras,
-            ws,
-        )
+    n_chunks = (m + chunk - 1) // chunk
+    for q in numba.prange(n_chunks):
+        W = np.empty(SCRATCH_SHAPE)
+        ws = W[:_WS_ROWS]
+        dx = W[_WS_ROWS, : X.shape[1]]
+        extras = W[_WS_ROWS + 1, :6]
+        for j in range(q * chunk, min((q + 1) * chunk, m)):
+            bad[j] = _step_row(
+                j,
+                rows[j],
+                A,
+                X,
+                U,
+                AUX,
+                P,
+                D,
+                YREF,
+                DF,
+                K,
+                MAX_STEPS,
+                TRUNC_STEPS,
+                PREV,
+                LIFT,
+                CLIPPED,
+                c,
+                n_sub,
+                method,
+                w,
+                nominal,
+                stride,
+                points,
+                low,
+                high,
+                OBS,
+                INFO,
+                REW,
+                TERM,
+                TRUNC,
+                dx,
+                extras,
+                ws,
+            )
     for j in range(m):
         if bad[j]:
             return j
@@ -625,6 +659,7 @@ def step_rows(
         rew,
         term,
         trunc,
+        PARALLEL_CHUNK if kernel is _step_rows_parallel else cfg.scratch,
     )
     if bad >= 0:
         r = int(rows[bad])

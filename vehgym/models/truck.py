@@ -74,6 +74,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from ._jit import NO_REFCOUNT
 from .jacobian import central_jacobians
 from .truck_params import PACKED_ORDER, TruckParams
 
@@ -225,13 +226,13 @@ def _tire_set(p, ltr, sy_f, sy_r, aux, jac, want_jac):
             jac[i] = dfx
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _deriv(x, u, d, p, dx, aux):
     """Right-hand side ẋ = f(x, u, d; p) for one truck; fills ``dx`` (12) and ``aux`` (N_AUX)."""
     _deriv_core(x, u, d, p, dx, aux, dx, False)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _deriv_core(x, u, d, p, dx, aux, jac, want_jac):
     """:func:`_deriv`; with ``want_jac`` also ``jac[i]`` = ∂ω̇_i/∂ω_i (1/s) of the four wheels,
     the stiff diagonal the exponential integrator takes as its linear part (it only steers
@@ -240,7 +241,9 @@ def _deriv_core(x, u, d, p, dx, aux, jac, want_jac):
     Written for speed, every value bit for bit as the plain per-wheel form: each wheel's
     longitudinal Magic Formula is evaluated once (its shape depends on the slip ratio only),
     shared by both passes of the load-force loop and by the Jacobian; no array slices or
-    non-inlined calls (a numba call passes each array as 7 words and counts references)."""
+    non-inlined calls (a numba call passes each array as 7 words).  Compiled without numba's
+    reference counting (``_jit.NO_REFCOUNT``; it allocates nothing), as are the integrators'
+    ``*_ws`` kernels: their callers own every array."""
     vx, vy, psi, r, phi, pr = x[0], x[1], x[4], x[5], x[6], x[7]
     m, ms, h, hu = p[P_M], p[P_MS], p[P_H], p[P_HU]
     lf, lr, tw = p[P_LF], p[P_LR], p[P_TW]
@@ -369,7 +372,7 @@ def _rk4_inplace(x, u, d, p, h, n):
     _rk4_ws(x, u, d, p, h, n, np.empty(WS_SHAPE))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _rk4_ws(x, u, d, p, h, n, ws):
     """:func:`_rk4_inplace` with the scratch block ``ws`` (:data:`WS_SHAPE`) from the caller."""
     nx = x.shape[0]
@@ -414,7 +417,7 @@ def _phi123(z):
     return ez, p1, p2, p3
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _etd4_step(x, u, d, p, h, f0, lam, f1, f2, f3, xt, aux, c, w2, w3, w4):
     """One step of ``h`` s of Krogstad's exponential Runge–Kutta method ETDRK4-B, in place.
 
@@ -499,7 +502,7 @@ def _etd4_inplace(x, u, d, p, h, n):
     _etd4_ws(x, u, d, p, h, n, np.empty(WS_SHAPE))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _etd4_ws(x, u, d, p, h, n, ws):
     """:func:`_etd4_inplace` with the scratch block ``ws`` (:data:`WS_SHAPE`) from the caller
     (the step kernels pass one per batch: no allocation per row)."""
@@ -552,7 +555,7 @@ def _integrate(x, u, d, p, h, n, method):
     _integrate_ws(x, u, d, p, h, n, method, np.empty(WS_SHAPE))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _integrate_ws(x, u, d, p, h, n, method, ws):
     """:func:`_integrate` with the scratch block ``ws`` (:data:`WS_SHAPE`) from the caller."""
     if method == 1:

@@ -13,10 +13,11 @@ import math
 import numba
 import numpy as np
 
-from ..models.platoon import _corners, _deriv, _separated
+from ..models._jit import NO_REFCOUNT
+from ..models.platoon import N_STATES, _corners, _deriv, _separated
 from ..models.platoon_params import PACKED_ORDER
 
-__all__ = ["pre_step", "post_step", "N_AGG", "AGG_NAMES"]
+__all__ = ["pre_step", "post_step", "post_step_scratch", "N_AGG", "AGG_NAMES"]
 
 _I = {name: i for i, name in enumerate(PACKED_ORDER)}
 _P_G, _P_VMIN = _I["g"], _I["v_min"]
@@ -41,7 +42,14 @@ N_VEH_FIELDS = 7  # speed, accel, u, delta, lateral_error, yaw_rate, yaw_rate_li
 N_OBS_FIELDS = 16
 
 
-@numba.njit(cache=True)
+def post_step_scratch(n: int) -> tuple[int, int]:
+    """Lengths of :func:`post_step`'s float64 and int64 scratch vectors for ``n`` vehicles: a
+    derivative (N_STATES, discarded) and the predecessor x, y, v, a and the spacing error per
+    vehicle; the road order and the has-a-predecessor flags per vehicle."""
+    return N_STATES + 5 * n, 2 * n
+
+
+@numba.njit(cache=True, **NO_REFCOUNT)
 def pre_step(a, u, x, ctrl, steer, umin, umax, dmax, ap_old, d_old):
     """Map the normalized action ``a`` onto the controlled rows of ``u`` (module doc of the env)
     and remember each vehicle's powertrain state and steer before the step."""
@@ -60,10 +68,17 @@ def pre_step(a, u, x, ctrl, steer, umin, umax, dmax, ap_old, d_old):
 @numba.njit(cache=True)
 def _order_along_road(x):
     """Vehicle indices by decreasing x[:, 0], ties in index order: ``np.argsort(-x[:, 0],
-    kind="mergesort")`` (stable; NaN last), as an insertion sort, which for a platoon's few,
-    nearly sorted vehicles skips the negated copy and merge sort's buffers."""
+    kind="mergesort")`` (stable; NaN last); :func:`_order_along_road_into` into a new array."""
+    order = np.empty(x.shape[0], dtype=np.int64)
+    _order_along_road_into(x, order)
+    return order
+
+
+@numba.njit(cache=True, **NO_REFCOUNT)
+def _order_along_road_into(x, order):
+    """:func:`_order_along_road` into ``order`` (len(x) int64), as an insertion sort, which for
+    a platoon's few, nearly sorted vehicles skips the negated copy and merge sort's buffers."""
     n = x.shape[0]
-    order = np.empty(n, dtype=np.int64)
     for i in range(n):
         key = -x[i, 0]
         j = i
@@ -76,17 +91,18 @@ def _order_along_road(x):
             else:
                 break
         order[j] = i
-    return order
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def post_step(
     x,  # (N, 7) states (the prescribed leader already set)
     u,  # (N, 2) applied inputs
     P,  # (1, N_PARAMS) true parameters
     acc,  # (N,) out: longitudinal accelerations
-    aux,  # (N, N_AUX) scratch
-    dx,  # (N, 7) scratch
+    aux,  # (N, N_AUX) out: auxiliary outputs
+    W,  # (post_step_scratch(N)[0],) float64 scratch (contents ignored)
+    WI,  # (post_step_scratch(N)[1],) int64 scratch (contents ignored)
+    CC,  # (8, 2) float64 scratch: two footprints' corners
     prescribed,  # bool: vehicle 0 is the prescribed leader
     a_lead_prescribed,  # leader acceleration when prescribed
     lead,  # (3,) leader x, v, a
@@ -111,27 +127,39 @@ def post_step(
     obs,  # (n_obs,) float32 out
     info,  # (3 (N-1) + 7 N + N_AGG,) out
 ):
+    """The bookkeeping of one platoon after its state update (module doc); returns (stage
+    cost, collision, departure, clipped observation entries).
+
+    Compiled without numba's reference counting (``_nrt=False``), as are the functions it
+    calls: it allocates nothing (its scratch is the caller's ``W`` / ``WI`` / ``CC``, each entry
+    written before it is read), and the per-vehicle views it makes were otherwise an atomic
+    incref / decref each (perf, issue 11 follow-up)."""
     n = x.shape[0]
     nc = ctrl.shape[0]
+    if W.shape[0] < N_STATES + 5 * n or WI.shape[0] < 2 * n or CC.shape[0] < 8:
+        raise ValueError("post_step: scratch too short for the platoon")
     p = P[0]
+    dx = W[:N_STATES]  # the derivative is not used: only the accelerations in aux
     for i in range(n):
-        _deriv(x[i], u[i], p, dx[i], aux[i])
+        _deriv(x[i], u[i], p, dx, aux[i])
         acc[i] = aux[i, 9]
     if prescribed:
         acc[0] = a_lead_prescribed
     lx, lv, la = lead[0], lead[1], lead[2]
-    order = _order_along_road(x)
-    buf = np.empty((5, n))  # one allocation for the five per-vehicle vectors
-    px, py, pv, pa, gerr = buf[0], buf[1], buf[2], buf[3], buf[4]
-    has = np.zeros(n, dtype=np.bool_)
+    o = N_STATES
+    px, py, pv = W[o : o + n], W[o + n : o + 2 * n], W[o + 2 * n : o + 3 * n]
+    pa, gerr = W[o + 3 * n : o + 4 * n], W[o + 4 * n : o + 5 * n]
+    order, has = WI[:n], WI[n : 2 * n]  # has: 1 where the vehicle has a predecessor
+    _order_along_road_into(x, order)
     for r in range(n):
         i = order[r]
         if r == 0:
             px[i], py[i], pv[i], pa[i] = lx, target_y, lv, la
+            has[i] = 0
         else:
             j = order[r - 1]
             px[i], py[i], pv[i], pa[i] = x[j, 0], x[j, 1], x[j, 3], acc[j]
-            has[i] = True
+            has[i] = 1
     for i in range(n):
         if centre_spacing > 0.0:
             des = centre_spacing
@@ -187,7 +215,7 @@ def post_step(
     cost = 0.0
     for c in range(nc):
         i = ctrl[c]
-        e = gerr[i] if has[i] else 0.0
+        e = gerr[i] if has[i] != 0 else 0.0
         ev = x[i, 3] - lv
         y = x[i, 1] - target_y
         psi = (x[i, 2] + math.pi) % (2.0 * math.pi) - math.pi
@@ -207,8 +235,7 @@ def post_step(
     cost /= max(nc, 1)
 
     # ---- safety: footprint overlaps of any pair, corners beyond the road edges
-    cc = np.empty((8, 2))
-    ca, cb = cc[:4], cc[4:]
+    ca, cb = CC[:4], CC[4:8]
     reach = math.hypot(length, width)
     collision = False
     for i in range(n):

@@ -428,6 +428,7 @@ class PlatoonEnv(RenderMixin, gym.Env):
             obs_low=low,
             obs_high=high,
             n_info=len(self._info_keys),
+            n_vehicles=self.n_vehicles,
         )
 
     # ------------------------------------------------------------------ construction helpers

@@ -29,9 +29,10 @@ import numba
 import numpy as np
 
 from ..models import platoon as pm
+from ..models._jit import NO_REFCOUNT
 from ..models.platoon_params import N_PARAMS
 from ._batch import non_finite_error, step_buffers
-from ._platoon_kernel import AGG_NAMES, N_AGG, post_step, pre_step
+from ._platoon_kernel import AGG_NAMES, N_AGG, post_step, post_step_scratch, pre_step
 
 __all__ = [
     "EXTRA_KEYS",
@@ -98,6 +99,21 @@ class PlatoonStepConfig:
     obs_low: np.ndarray  # float32 bounds of the observation space
     obs_high: np.ndarray
     n_info: int
+    n_vehicles: int
+
+    @cached_property
+    def scratch(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The serial step kernel's scratch (float64 vector of :func:`scratch_size`, int64
+        vector, (8, 2) corners): every entry is written before it is read in each row, so one
+        set per config serves every call; the parallel kernel allocates one set per chunk."""
+        nf, ni = scratch_size(self.n_vehicles, len(self.ctrl), self.n_act)
+        return np.empty(nf), np.empty(ni, dtype=np.int64), np.empty((8, 2))
+
+    @property
+    def n_act(self) -> int:
+        """Action entries per platoon (acceleration, and steer with ``steer``, per controlled
+        vehicle)."""
+        return len(self.ctrl) * (2 if self.steer else 1)
 
     @cached_property
     def scalars(self) -> np.ndarray:
@@ -222,7 +238,20 @@ class PlatoonRows:
         self.CLIPPED[i] = other.CLIPPED[j]
 
 
-@numba.njit(cache=True)
+def scratch_size(n_vehicles: int, n_ctrl: int, n_act: int) -> tuple[int, int]:
+    """Lengths of the step kernel's float64 and int64 scratch vectors.  The float64 one, in
+    order: the leader's x / v / a (3), the observation globals (4), the RK4 scratch
+    (``pm.RK4_SCRATCH``), :func:`post_step`'s (``post_step_scratch``), the squared commands
+    (``n_ctrl``), the clipped action (``n_act``); the int64 one is :func:`post_step`'s."""
+    nf, ni = post_step_scratch(n_vehicles)
+    return 7 + pm.RK4_SCRATCH + nf + n_ctrl + n_act, ni
+
+
+_W_RK4 = 7  # offset of the RK4 scratch in the float64 scratch (scratch_size)
+_W_POST = _W_RK4 + pm.RK4_SCRATCH  # offset of post_step's part
+
+
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _pairwise_sum(a, lo, n):
     """numpy's pairwise summation of a[lo:lo+n] (``np.add.reduce`` on a contiguous float64
     array), reproduced operation for operation so the effort entry is bitwise numpy's.
@@ -257,13 +286,20 @@ def _pairwise_sum(a, lo, n):
     raise ValueError("_pairwise_sum: more than 128 terms (numpy would split them)")
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _observe_row(
     r, j, dt_ctrl, dt, n_clipped, X, U, AUX, ACC, P, LX, LV, LA, SC, K, UCMD_PREV, DPREV,
-    AP_OLD, D_OLD, MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, dx, lead, glob, sq, OBS, INFO
+    AP_OLD, D_OLD, MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, W, WI, CC, OBS, INFO
 ):  # fmt: skip
     """Observation and info of row ``r`` after its state update into ``OBS[j]`` / ``INFO[j]``
-    (``dt`` = 0 at a reset: no jerk or steer rate yet); returns (cost, collision, departure)."""
+    (``dt`` = 0 at a reset: no jerk or steer rate yet); returns (cost, collision, departure).
+    ``W`` / ``WI`` / ``CC``: the step kernel's scratch (:func:`scratch_size`, the layout
+    there; contents ignored)."""
+    nc = ctrl.shape[0]
+    n_wp = pm.N_STATES + 5 * X.shape[1]  # post_step_scratch(n_vehicles)[0]
+    lead, glob = W[:3], W[3:7]
+    wp = W[_W_POST : _W_POST + n_wp]
+    sq = W[_W_POST + n_wp : _W_POST + n_wp + nc]
     k = K[r]
     sc = SC[r]
     lead[0], lead[1], lead[2] = LX[r, k], LV[r, k], LA[r, k]
@@ -281,7 +317,9 @@ def _observe_row(
         P[r : r + 1],
         ACC[r],
         AUX[r],
-        dx,
+        wp,
+        WI,
+        CC,
         prescribed,
         LA[r, k],
         lead,
@@ -325,43 +363,56 @@ def _observe_row(
     return cost, collision, departure
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
+def _check_scratch(X, ctrl, n_act, W, WI, CC):
+    """Refuse scratch shorter than :func:`scratch_size` says (the kernels index it unchecked)."""
+    nv = X.shape[1]
+    nf = _W_POST + pm.N_STATES + 5 * nv + ctrl.shape[0] + n_act
+    if W.shape[0] < nf or WI.shape[0] < 2 * nv or CC.shape[0] < 8 or X.shape[2] != pm.N_STATES:
+        raise ValueError("Platoon-v0 step kernel: scratch too short for the platoon")
+
+
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _observe_rows(
     rows, dt_ctrl, X, U, AUX, ACC, P, LX, LV, LA, SC, K, UCMD_PREV, DPREV, AP_OLD, D_OLD,
-    MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, OBS, INFO
+    MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, OBS, INFO, W, WI, CC
 ):  # fmt: skip
-    nv = X.shape[1]
-    dx = np.empty((nv, X.shape[2]))
-    lead = np.empty(3)
-    glob = np.empty(4)
-    sq = np.empty(ctrl.shape[0])
+    """Observation and info of freshly started rows ``rows`` into ``OBS[j]`` / ``INFO[j]``;
+    ``W`` / ``WI`` / ``CC``: :func:`_step_rows`' scratch (contents ignored)."""
+    _check_scratch(X, ctrl, 0, W, WI, CC)
     for j in range(rows.shape[0]):
         _observe_row(
             rows[j], j, dt_ctrl, 0.0, 0, X, U, AUX, ACC, P, LX, LV, LA, SC, K, UCMD_PREV, DPREV,
-            AP_OLD, D_OLD, MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, dx, lead, glob, sq,
-            OBS, INFO
+            AP_OLD, D_OLD, MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, W, WI, CC, OBS, INFO
         )  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _step_rows(
     rows, A, X, U, AUX, ACC, P, LX, LV, LA, SC, K, MAX_STEPS, TRUNC_STEPS, UCMD_PREV, DPREV,
     AP_OLD, D_OLD, MIN_GAP, CLIPPED, c, n_sub, prescribed, steer, ctrl, w, lo, hi, OBS, INFO,
-    REW, TERM, TRUNC
+    REW, TERM, TRUNC, W, WI, CC
 ):  # fmt: skip
     """One control step of rows ``rows`` (state rows) with actions ``A[j]`` into output rows
-    ``j``; returns the first ``j`` whose state became non-finite, else -1.  The per-row body
-    is inline here, not a called per-row function: with ~40 array arguments such a call cost
-    the single env ~6 % of its step (bench_env_ab.py)."""
+    ``j``; returns the first ``j`` whose state became non-finite, else -1.  ``W`` / ``WI`` /
+    ``CC`` are scratch (:func:`scratch_size` float64 and int64 entries, (8, 2) corners;
+    contents ignored).
+
+    The per-row body is inline here, not a called per-row function: with ~40 array arguments
+    such a call cost the single env ~6 % of its step (bench_env_ab.py).  Compiled without
+    numba's reference counting (``_nrt=False``: it allocates nothing, its caller owns every
+    array), as are the functions it calls: numba otherwise increfs and decrefs (atomically)
+    every array view it makes (``X[r]``, ``X[i]`` per vehicle, ...) and every array argument
+    of a callee that loops, and those atomics were ~2/3 of the kernel's compiled time (perf,
+    issue 11 follow-up; same bits)."""
     dt, h, umin, umax, dmax, pen = c[0], c[1], c[2], c[3], c[4], c[5]
     cap = w[7]
     nv = X.shape[1]
     n_act = A.shape[1]
-    dx = np.empty((nv, X.shape[2]))
-    lead = np.empty(3)
-    glob = np.empty(4)
-    sq = np.empty(ctrl.shape[0])
-    a = np.empty(n_act)
+    _check_scratch(X, ctrl, n_act, W, WI, CC)
+    rk = W[_W_RK4 : _W_RK4 + pm.RK4_SCRATCH]
+    o = _W_POST + pm.N_STATES + 5 * nv + ctrl.shape[0]  # after post_step's part and sq
+    a = W[o : o + n_act]
     for j in range(rows.shape[0]):
         r = rows[j]
         n_clipped = 0
@@ -373,7 +424,7 @@ def _step_rows(
         CLIPPED[r] += n_clipped
         pre_step(a, U[r], X[r], ctrl, steer, umin, umax, dmax, AP_OLD[r], D_OLD[r])
         # a prescribed leader is not integrated: its whole state is overwritten just below
-        pm._rk4_rows(X[r], U[r], P[r : r + 1], h, n_sub, 1 if prescribed else 0)
+        pm._rk4_rows_into(X[r], U[r], P[r : r + 1], h, n_sub, 1 if prescribed else 0, rk)
         K[r] += 1
         k = K[r]
         sc = SC[r]
@@ -396,8 +447,7 @@ def _step_rows(
             DPREV[r, i] = U[r, i, 1]
         cost, collision, departure = _observe_row(
             r, j, dt, dt, n_clipped, X, U, AUX, ACC, P, LX, LV, LA, SC, K, UCMD_PREV, DPREV,
-            AP_OLD, D_OLD, MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, dx, lead, glob, sq,
-            OBS, INFO
+            AP_OLD, D_OLD, MIN_GAP, CLIPPED, prescribed, ctrl, w, lo, hi, W, WI, CC, OBS, INFO
         )  # fmt: skip
         reward = -dt * cost
         terminated = collision or departure
@@ -423,10 +473,11 @@ PARALLEL_CHUNK = 16
 def _step_rows_parallel(
     rows, A, X, U, AUX, ACC, P, LX, LV, LA, SC, K, MAX_STEPS, TRUNC_STEPS, UCMD_PREV, DPREV,
     AP_OLD, D_OLD, MIN_GAP, CLIPPED, c, n_sub, prescribed, steer, ctrl, w, lo, hi, OBS, INFO,
-    REW, TERM, TRUNC, chunk
+    REW, TERM, TRUNC, chunk, nf, ni
 ):  # fmt: skip
     """:func:`_step_rows` over chunks of ``chunk`` rows in parallel (``prange``; rows are
-    independent); returns the first bad output row, else -1."""
+    independent), each chunk (thread) with its own scratch (``nf`` / ``ni`` entries,
+    :func:`scratch_size`); returns the first bad output row, else -1."""
     m = rows.shape[0]
     n_chunks = (m + chunk - 1) // chunk
     bad = np.full(n_chunks, -1, dtype=np.int64)
@@ -435,7 +486,8 @@ def _step_rows_parallel(
         j = _step_rows(
             rows[a:b], A[a:b], X, U, AUX, ACC, P, LX, LV, LA, SC, K, MAX_STEPS, TRUNC_STEPS,
             UCMD_PREV, DPREV, AP_OLD, D_OLD, MIN_GAP, CLIPPED, c, n_sub, prescribed, steer,
-            ctrl, w, lo, hi, OBS[a:b], INFO[a:b], REW[a:b], TERM[a:b], TRUNC[a:b]
+            ctrl, w, lo, hi, OBS[a:b], INFO[a:b], REW[a:b], TERM[a:b], TRUNC[a:b], np.empty(nf),
+            np.empty(ni, dtype=np.int64), np.empty((8, 2))
         )  # fmt: skip
         if j >= 0:
             bad[q] = a + j
@@ -453,7 +505,7 @@ def observe_rows(
     _observe_rows(
         rows, cfg.dt, s.X, s.U, s.AUX, s.ACC, s.P, s.LX, s.LV, s.LA, s.SC, s.K, s.UCMD_PREV,
         s.DPREV, s.AP_OLD, s.D_OLD, s.MIN_GAP, s.CLIPPED, cfg.prescribed, cfg.ctrl, cfg.weights,
-        cfg.obs_low, cfg.obs_high, obs, info
+        cfg.obs_low, cfg.obs_high, obs, info, *cfg.scratch
     )  # fmt: skip
     return obs, info
 
@@ -465,12 +517,14 @@ def step_rows(
     (len(rows), n_act): (observations, info columns, rewards, terminated, truncated)."""
     obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), cfg.n_info)
     par = len(rows) >= PARALLEL_MIN_ROWS
+    w = cfg.scratch  # the parallel kernel allocates a set of these lengths per chunk
+    tail = (PARALLEL_CHUNK, len(w[0]), len(w[1])) if par else w
     bad = (_step_rows_parallel if par else _step_rows)(
         rows, np.ascontiguousarray(actions, dtype=np.float64), s.X, s.U, s.AUX, s.ACC, s.P,
         s.LX, s.LV, s.LA, s.SC, s.K, s.MAX_STEPS, s.TRUNC_STEPS, s.UCMD_PREV, s.DPREV,
         s.AP_OLD, s.D_OLD, s.MIN_GAP, s.CLIPPED, cfg.scalars, cfg.n_sub, cfg.prescribed,
         cfg.steer, cfg.ctrl, cfg.weights, cfg.obs_low, cfg.obs_high, obs, info, rew, term,
-        trunc, *((PARALLEL_CHUNK,) if par else ())
+        trunc, *tail
     )  # fmt: skip
     if bad >= 0:
         r = int(rows[bad])

@@ -64,6 +64,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from ._jit import NO_REFCOUNT
 from .jacobian import central_jacobians
 from .platoon_params import PACKED_ORDER, PlatoonVehicleParams
 
@@ -131,7 +132,7 @@ def _steer(u, p):
     return delta, math.cos(delta), math.sin(delta)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _deriv(x, u, p, dx, aux):
     """ẋ = f(x, u; p) for one vehicle; fills ``dx`` (7) and ``aux`` (N_AUX)."""
     delta, cd, sd = _steer(u, p)
@@ -211,17 +212,31 @@ def _rk4_batch(X, U, P, h, n):
     _rk4_rows(X, U, P, h, n, 0)
 
 
+#: Length of :func:`_rk4_rows_into`'s scratch vector: four RK4 stages, the stage state (N_STATES
+#: each) and the auxiliary outputs.
+RK4_SCRATCH = 5 * N_STATES + N_AUX
+
+
 @numba.njit(cache=True)
 def _rk4_rows(X, U, P, h, n, first):
     """:func:`_rk4_batch` of the vehicles ``first``, ``first + 1``, ... (the vehicles are
     independent here; the env skips a prescribed leader, whose state it overwrites)."""
-    nx = X.shape[1]
-    k1 = np.empty(nx)
-    k2 = np.empty(nx)
-    k3 = np.empty(nx)
-    k4 = np.empty(nx)
-    xt = np.empty(nx)
-    aux = np.empty(N_AUX)
+    _rk4_rows_into(X, U, P, h, n, first, np.empty(RK4_SCRATCH))
+
+
+@numba.njit(cache=True, **NO_REFCOUNT)
+def _rk4_rows_into(X, U, P, h, n, first, W):
+    """:func:`_rk4_rows` with caller-owned scratch ``W`` (:data:`RK4_SCRATCH` float64 entries,
+    contents ignored: each is written before it is read), so that a kernel over many rows
+    allocates nothing per row.
+
+    Compiled without numba's reference counting (``_nrt=False``: it allocates nothing, its
+    caller owns every array): the vehicle views ``X[i]``, ``U[i]``, ``P[i]`` are otherwise an
+    atomic incref / decref each per vehicle, which with the step kernel's other views were
+    ~2/3 of its compiled time (perf, Platoon-v0 at N = 64).  The arithmetic is unchanged."""
+    nx = N_STATES  # a compile-time trip count (X has N_STATES columns): LLVM unrolls the loops
+    k1, k2, k3 = W[:nx], W[nx : 2 * nx], W[2 * nx : 3 * nx]
+    k4, xt, aux = W[3 * nx : 4 * nx], W[4 * nx : 5 * nx], W[5 * nx : 5 * nx + N_AUX]
     multi = P.shape[0] > 1
     for i in range(first, X.shape[0]):
         x = X[i]
@@ -252,7 +267,7 @@ def _deriv_batch(X, U, P, DX, AUX):
         _deriv(X[i], U[i], P[i] if multi else P[0], DX[i], AUX[i])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _corners(x, y, psi, half_l, half_w, out):
     c, s = math.cos(psi), math.sin(psi)
     k = 0
@@ -264,7 +279,7 @@ def _corners(x, y, psi, half_l, half_w, out):
             k += 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _separated(ca, cb, psi):
     """True if the projections of corner sets ca, cb onto the axes of heading psi are disjoint."""
     for axis in range(2):

@@ -103,3 +103,22 @@ def test_platoon_step_kernel_refuses_scratch_too_short_for_the_platoon():
     _observe_rows(*obs_args, np.empty(nf - cfg.n_act), wi, cc)  # a reset needs no action part
     with pytest.raises(ValueError, match="scratch too short"):
         _observe_rows(*obs_args, np.empty(nf - cfg.n_act - 1), wi, cc)
+
+
+def test_platoon_single_env_step_outputs_are_not_overwritten_by_the_next_step():
+    """The single env reuses its kernel's info / reward / flag arrays between steps
+    (``step_rows(out=...)``); what a step returned (observation, reward, flags, info dict)
+    must not change when the env steps on or resets."""
+    env = gym.make("Platoon-v0", scenario="random")
+    env.reset(seed=1)
+    a = np.full(env.action_space.shape, 0.7, dtype=np.float32)
+    obs, rew, term, trunc, info = env.step(a)
+    kept = (obs.copy(), rew, term, trunc, dict(info))
+    for v in (-1.0, 0.3, 2.0):
+        env.step(np.full(env.action_space.shape, v, dtype=np.float32))
+    env.reset(seed=2)
+    env.step(a)
+    np.testing.assert_array_equal(obs, kept[0])
+    assert (rew, term, trunc) == kept[1:4]
+    assert type(rew) is float and type(term) is bool and type(trunc) is bool
+    assert info == kept[4] and all(type(v) is float for v in info.values())

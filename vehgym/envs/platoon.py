@@ -186,6 +186,7 @@ from gymnasium import spaces
 
 from ..models import platoon as pm
 from ..models.platoon_params import PlatoonVehicleParams
+from ._batch import step_buffers
 from ._rendering import RenderMixin
 from ._validation import (
     check_action,
@@ -430,6 +431,10 @@ class PlatoonEnv(RenderMixin, gym.Env):
             n_info=len(self._info_keys),
             n_vehicles=self.n_vehicles,
         )
+        # the step kernel's info / reward / flag outputs, reused: step() returns only copies
+        # of them (the info dict, float, bool), so fresh arrays per step would be pure cost
+        _, cols, rew, term, trunc = step_buffers(1, len(low), len(self._info_keys))
+        self._out = (cols, rew, term, trunc)
 
     # ------------------------------------------------------------------ construction helpers
     @staticmethod
@@ -616,7 +621,9 @@ class PlatoonEnv(RenderMixin, gym.Env):
             )
         check_action(ENV_ID, action, (self._n_act,))  # shape, finiteness; the kernel clips
         a = np.asarray(action, dtype=np.float64).reshape(1, self._n_act)
-        obs, cols, reward, term, trunc = step_rows(self._rows, a, _ROW0, self._step_cfg, ENV_ID)
+        obs, cols, reward, term, trunc = step_rows(
+            self._rows, a, _ROW0, self._step_cfg, ENV_ID, self._out
+        )
         info = self._info(cols[0])  # before rendering: the frame shows its min_gap
         self._done = bool(term[0] or trunc[0])
         if self.render_mode == "human":

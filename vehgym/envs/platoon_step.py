@@ -511,11 +511,24 @@ def observe_rows(
 
 
 def step_rows(
-    s: PlatoonRows, actions: np.ndarray, rows: np.ndarray, cfg: PlatoonStepConfig, env_id: str
+    s: PlatoonRows,
+    actions: np.ndarray,
+    rows: np.ndarray,
+    cfg: PlatoonStepConfig,
+    env_id: str,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One control step of ``rows`` with finite, unclipped normalized ``actions``
-    (len(rows), n_act): (observations, info columns, rewards, terminated, truncated)."""
-    obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), cfg.n_info)
+    (len(rows), n_act): (observations, info columns, rewards, terminated, truncated).
+
+    ``out``: (info columns, rewards, terminated, truncated) arrays of ``len(rows)`` rows to
+    write and return instead of fresh ones (the single env reuses its own: it hands out only
+    copies of them); the observations are always a fresh array, as a caller may keep them."""
+    if out is None:
+        obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), cfg.n_info)
+    else:
+        obs = np.empty((len(rows), len(cfg.obs_low)), dtype=np.float32)
+        info, rew, term, trunc = out
     par = len(rows) >= PARALLEL_MIN_ROWS
     w = cfg.scratch  # the parallel kernel allocates a set of these lengths per chunk
     tail = (PARALLEL_CHUNK, len(w[0]), len(w[1])) if par else w

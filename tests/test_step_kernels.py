@@ -126,6 +126,28 @@ def test_truck_step_kernel_never_reads_its_scratch_before_writing_it(integrator)
     venv.close()
 
 
+def test_truck_single_env_step_outputs_are_not_overwritten_by_the_next_step():
+    """The single truck env reuses its kernel's info / reward / flag arrays between steps; what
+    a step returned (observation, reward, flags, info dict) must not change as the env steps
+    on, up to a termination."""
+    import gymnasium as gym
+
+    env = gym.make("TruckRollover-v0", scenario="random")
+    env.reset(seed=1)
+    obs, rew, term, trunc, info = env.step(np.array([0.7, 0.2, 0.0], dtype=np.float32))
+    kept = (obs.copy(), rew, term, trunc, dict(info))
+    ended = False
+    for _ in range(400):
+        *_, t1, t2, _i = env.step(np.array([1.0, 1.0, 0.0], dtype=np.float32))
+        if t1 or t2:
+            ended = True
+            break
+    assert ended  # the later steps wrote other flags into the reused arrays
+    np.testing.assert_array_equal(obs, kept[0])
+    assert (rew, term, trunc) == kept[1:4] and not (term or trunc)
+    assert info == kept[4] and all(type(v) is float for v in info.values())
+
+
 def test_platoon_road_order_is_numpys_stable_argsort():
     """The insertion sort equals ``np.argsort(-x, kind="mergesort")``: random positions, ties
     (kept in index order), ±0, ±inf and NaN (last), 1 to 33 vehicles."""

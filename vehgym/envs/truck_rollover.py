@@ -139,6 +139,7 @@ from gymnasium import spaces
 
 from ..models import truck as tm
 from ..models.truck_params import TruckParams
+from ._batch import step_buffers
 from ._rendering import RenderMixin
 from ._validation import (
     Bound,
@@ -392,6 +393,10 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
             weights=self.cost.as_vector(),
             method=method,
         )
+        # the step kernel's info / reward / flag outputs, reused: step() returns only copies of
+        # them (the info dict, float, bool), so fresh arrays per step would be pure cost
+        _, info, rew, term, trunc = step_buffers(1, len(low), len(INFO_KEYS))
+        self._out = (info, rew, term, trunc)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -517,7 +522,7 @@ class TruckRolloverEnv(RenderMixin, gym.Env):
             check_action(ENV_ID, action, (3,))  # raises, naming the problem
             raise AssertionError("unreachable")  # pragma: no cover
         obs, info, reward, term, trunc = step_rows(
-            self._rows, a[None, :], _ROW0, self._step_cfg, ENV_ID
+            self._rows, a[None, :], _ROW0, self._step_cfg, ENV_ID, self._out
         )
         terminated, truncated = bool(term[0]), bool(trunc[0])
         # The env ends the episode at the scenario's end itself (it has precomputed the signals

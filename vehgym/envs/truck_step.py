@@ -622,12 +622,25 @@ def observe_rows(
 
 
 def step_rows(
-    s: TruckRows, actions: np.ndarray, rows: np.ndarray, cfg: TruckStepConfig, env_id: str
+    s: TruckRows,
+    actions: np.ndarray,
+    rows: np.ndarray,
+    cfg: TruckStepConfig,
+    env_id: str,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One control step of ``rows`` with normalized ``actions`` (len(rows), 3): (observations,
     info columns, rewards, terminated, truncated).  A NaN/inf action raises ``ValueError``
-    before any row is stepped; out-of-range entries are clipped and counted."""
-    obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), N_INFO)
+    before any row is stepped; out-of-range entries are clipped and counted.
+
+    ``out``: (info columns, rewards, terminated, truncated) arrays of ``len(rows)`` rows to
+    write and return instead of fresh ones (the single env reuses its own: it hands out only
+    copies of them); the observations are always a fresh array, as a caller may keep them."""
+    if out is None:
+        obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), N_INFO)
+    else:
+        obs = np.empty((len(rows), len(cfg.obs_low)), dtype=np.float32)
+        info, rew, term, trunc = out
     kernel = _step_rows_parallel if len(rows) >= PARALLEL_MIN_ROWS else _step_rows
     bad = kernel(
         rows,

@@ -115,11 +115,21 @@ def non_finite_error(
     )
 
 
-def step_buffers(m: int, n_obs: int, n_info: int) -> tuple[np.ndarray, ...]:
+def step_buffers(
+    m: int,
+    n_obs: int,
+    n_info: int,
+    reuse: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, ...]:
     """Output arrays of a step kernel over ``m`` rows: observations (float32), info columns,
-    rewards, terminated, truncated."""
+    rewards, terminated, truncated.  ``reuse``: (info columns, rewards, terminated, truncated)
+    arrays to return instead of fresh ones (a single env's own, which it hands out only as
+    copies); the observations are always a fresh array, as a caller may keep them."""
+    obs = np.empty((m, n_obs), dtype=np.float32)
+    if reuse is not None:
+        return (obs, *reuse)
     return (
-        np.empty((m, n_obs), dtype=np.float32),
+        obs,
         np.empty((m, n_info)),
         np.empty(m),
         np.empty(m, dtype=np.bool_),

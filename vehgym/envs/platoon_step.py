@@ -524,11 +524,7 @@ def step_rows(
     ``out``: (info columns, rewards, terminated, truncated) arrays of ``len(rows)`` rows to
     write and return instead of fresh ones (the single env reuses its own: it hands out only
     copies of them); the observations are always a fresh array, as a caller may keep them."""
-    if out is None:
-        obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), cfg.n_info)
-    else:
-        obs = np.empty((len(rows), len(cfg.obs_low)), dtype=np.float32)
-        info, rew, term, trunc = out
+    obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), cfg.n_info, out)
     par = len(rows) >= PARALLEL_MIN_ROWS
     w = cfg.scratch  # the parallel kernel allocates a set of these lengths per chunk
     tail = (PARALLEL_CHUNK, len(w[0]), len(w[1])) if par else w

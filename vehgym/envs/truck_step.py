@@ -636,11 +636,7 @@ def step_rows(
     ``out``: (info columns, rewards, terminated, truncated) arrays of ``len(rows)`` rows to
     write and return instead of fresh ones (the single env reuses its own: it hands out only
     copies of them); the observations are always a fresh array, as a caller may keep them."""
-    if out is None:
-        obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), N_INFO)
-    else:
-        obs = np.empty((len(rows), len(cfg.obs_low)), dtype=np.float32)
-        info, rew, term, trunc = out
+    obs, info, rew, term, trunc = step_buffers(len(rows), len(cfg.obs_low), N_INFO, out)
     kernel = _step_rows_parallel if len(rows) >= PARALLEL_MIN_ROWS else _step_rows
     bad = kernel(
         rows,

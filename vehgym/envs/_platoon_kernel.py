@@ -42,10 +42,12 @@ N_VEH_FIELDS = 7  # speed, accel, u, delta, lateral_error, yaw_rate, yaw_rate_li
 N_OBS_FIELDS = 16
 
 
-def post_step_scratch(n: int) -> tuple[int, int]:
+@numba.njit(cache=True, **NO_REFCOUNT)
+def post_step_scratch(n):
     """Lengths of :func:`post_step`'s float64 and int64 scratch vectors for ``n`` vehicles: a
     derivative (N_STATES, discarded) and the predecessor x, y, v, a and the spacing error per
-    vehicle; the road order and the has-a-predecessor flags per vehicle."""
+    vehicle; the road order and the has-a-predecessor flags per vehicle.  Compiled, so the
+    kernels that lay the scratch out call this one definition (also callable from Python)."""
     return N_STATES + 5 * n, 2 * n
 
 
@@ -136,7 +138,8 @@ def post_step(
     incref / decref each (perf, issue 11 follow-up)."""
     n = x.shape[0]
     nc = ctrl.shape[0]
-    if W.shape[0] < N_STATES + 5 * n or WI.shape[0] < 2 * n or CC.shape[0] < 8:
+    nw, nwi = post_step_scratch(n)
+    if W.shape[0] < nw or WI.shape[0] < nwi or CC.shape[0] < 8:
         raise ValueError("post_step: scratch too short for the platoon")
     p = P[0]
     dx = W[:N_STATES]  # the derivative is not used: only the accelerations in aux

@@ -367,6 +367,22 @@ def _observe_row(
 
 
 @numba.njit(cache=True, **NO_REFCOUNT)
+def scratch_size(n_states, n_obs):
+    """Length of :func:`_step_rows`' scratch vector: the derivative, the four RK4 stages, the
+    stage state and the saved state (``n_states`` each), the auxiliary outputs and the
+    ``n_obs - 6`` preview points (compiled: the parallel kernel sizes its per-chunk scratch
+    by this one definition)."""
+    return 7 * n_states + lm.N_AUX + n_obs - 6
+
+
+@numba.njit(cache=True, inline="always")
+def _preview_scratch(W, n_states, n_obs):
+    """The preview points' part of the scratch vector (its tail, :func:`scratch_size`)."""
+    o = 7 * n_states + lm.N_AUX
+    return W[o : o + n_obs - 6]
+
+
+@numba.njit(cache=True, **NO_REFCOUNT)
 def _observe_rows(
     rows, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, CLIPPED, c, xmax, lo, hi, OBS,
     INFO, W
@@ -375,19 +391,12 @@ def _observe_rows(
     :func:`_step_rows`' scratch (its derivative and preview parts are used)."""
     nx = X.shape[1]
     dx = W[:nx]
-    pv = W[7 * nx + lm.N_AUX : 7 * nx + lm.N_AUX + OBS.shape[1] - 6]
+    pv = _preview_scratch(W, nx, OBS.shape[1])
     for j in range(rows.shape[0]):
         _observe_row(
             rows[j], j, 0, X, U, AUX, P, SEG_S, SEG_K, SEG_DK, SEGN, OUTSIDE, K, CLIPPED, c,
             xmax, lo, hi, dx, pv, OBS, INFO
         )  # fmt: skip
-
-
-def scratch_size(n_states: int, n_obs: int) -> int:
-    """Length of :func:`_step_rows`' scratch vector: the derivative, the four RK4 stages, the
-    stage state and the saved state (``n_states`` each), the auxiliary outputs and the
-    ``n_obs - 6`` preview points."""
-    return 7 * n_states + lm.N_AUX + n_obs - 6
 
 
 @numba.njit(cache=True, **NO_REFCOUNT)
@@ -411,7 +420,7 @@ def _step_rows(
     dx, k1, k2, k3 = W[:nx], W[nx : 2 * nx], W[2 * nx : 3 * nx], W[3 * nx : 4 * nx]
     k4, xt, x0 = W[4 * nx : 5 * nx], W[5 * nx : 6 * nx], W[6 * nx : 7 * nx]
     aux = W[7 * nx : 7 * nx + lm.N_AUX]
-    pv = W[7 * nx + lm.N_AUX : 7 * nx + lm.N_AUX + OBS.shape[1] - 6]
+    pv = _preview_scratch(W, nx, OBS.shape[1])
     for j in range(rows.shape[0]):
         r = rows[j]
         a0 = A[j, 0]
@@ -462,7 +471,7 @@ def _step_rows_parallel(
     m = rows.shape[0]
     n_chunks = (m + chunk - 1) // chunk
     bad = np.full(n_chunks, -1, dtype=np.int64)
-    nw = 7 * X.shape[1] + lm.N_AUX + OBS.shape[1] - 6  # scratch_size, per chunk (thread)
+    nw = scratch_size(X.shape[1], OBS.shape[1])  # per chunk (thread)
     for q in numba.prange(n_chunks):
         a, b = q * chunk, min((q + 1) * chunk, m)
         j = _step_rows(

@@ -238,17 +238,19 @@ class PlatoonRows:
         self.CLIPPED[i] = other.CLIPPED[j]
 
 
-def scratch_size(n_vehicles: int, n_ctrl: int, n_act: int) -> tuple[int, int]:
+_W_RK4 = 7  # offset of the RK4 scratch in the float64 scratch (scratch_size)
+_W_POST = _W_RK4 + pm.RK4_SCRATCH  # offset of post_step's part
+
+
+@numba.njit(cache=True, **NO_REFCOUNT)
+def scratch_size(n_vehicles, n_ctrl, n_act):
     """Lengths of the step kernel's float64 and int64 scratch vectors.  The float64 one, in
     order: the leader's x / v / a (3), the observation globals (4), the RK4 scratch
     (``pm.RK4_SCRATCH``), :func:`post_step`'s (``post_step_scratch``), the squared commands
-    (``n_ctrl``), the clipped action (``n_act``); the int64 one is :func:`post_step`'s."""
+    (``n_ctrl``), the clipped action (``n_act``); the int64 one is :func:`post_step`'s.
+    Compiled, so the kernels check and lay out the scratch by this one definition."""
     nf, ni = post_step_scratch(n_vehicles)
-    return 7 + pm.RK4_SCRATCH + nf + n_ctrl + n_act, ni
-
-
-_W_RK4 = 7  # offset of the RK4 scratch in the float64 scratch (scratch_size)
-_W_POST = _W_RK4 + pm.RK4_SCRATCH  # offset of post_step's part
+    return _W_POST + nf + n_ctrl + n_act, ni
 
 
 @numba.njit(cache=True, **NO_REFCOUNT)
@@ -296,7 +298,7 @@ def _observe_row(
     ``W`` / ``WI`` / ``CC``: the step kernel's scratch (:func:`scratch_size`, the layout
     there; contents ignored)."""
     nc = ctrl.shape[0]
-    n_wp = pm.N_STATES + 5 * X.shape[1]  # post_step_scratch(n_vehicles)[0]
+    n_wp = post_step_scratch(X.shape[1])[0]
     lead, glob = W[:3], W[3:7]
     wp = W[_W_POST : _W_POST + n_wp]
     sq = W[_W_POST + n_wp : _W_POST + n_wp + nc]
@@ -366,9 +368,8 @@ def _observe_row(
 @numba.njit(cache=True, **NO_REFCOUNT)
 def _check_scratch(X, ctrl, n_act, W, WI, CC):
     """Refuse scratch shorter than :func:`scratch_size` says (the kernels index it unchecked)."""
-    nv = X.shape[1]
-    nf = _W_POST + pm.N_STATES + 5 * nv + ctrl.shape[0] + n_act
-    if W.shape[0] < nf or WI.shape[0] < 2 * nv or CC.shape[0] < 8 or X.shape[2] != pm.N_STATES:
+    nf, ni = scratch_size(X.shape[1], ctrl.shape[0], n_act)
+    if W.shape[0] < nf or WI.shape[0] < ni or CC.shape[0] < 8 or X.shape[2] != pm.N_STATES:
         raise ValueError("Platoon-v0 step kernel: scratch too short for the platoon")
 
 
@@ -411,7 +412,7 @@ def _step_rows(
     n_act = A.shape[1]
     _check_scratch(X, ctrl, n_act, W, WI, CC)
     rk = W[_W_RK4 : _W_RK4 + pm.RK4_SCRATCH]
-    o = _W_POST + pm.N_STATES + 5 * nv + ctrl.shape[0]  # after post_step's part and sq
+    o = _W_POST + post_step_scratch(nv)[0] + ctrl.shape[0]  # after post_step's part and sq
     a = W[o : o + n_act]
     for j in range(rows.shape[0]):
         r = rows[j]

@@ -78,6 +78,12 @@ _WS_ROWS = tm.WS_SHAPE[0]
 SCRATCH_SHAPE = (_WS_ROWS + 2, tm.WS_SHAPE[1])
 
 
+@numba.njit(cache=True, inline="always")
+def _scratch_parts(W, n_states):
+    """(integrator block, derivative, ``extras``) views of a :data:`SCRATCH_SHAPE` block."""
+    return W[:_WS_ROWS], W[_WS_ROWS, :n_states], W[_WS_ROWS + 1, :6]
+
+
 @dataclass(frozen=True)
 class TruckStepConfig:
     """What the step needs from the env's configuration (SI units)."""
@@ -459,9 +465,7 @@ def _step_rows(
     bad_a = _first_bad_action(A)
     if bad_a >= 0:
         return -2 - bad_a
-    ws = W[:_WS_ROWS]
-    dx = W[_WS_ROWS, : X.shape[1]]
-    extras = W[_WS_ROWS + 1, :6]
+    ws, dx, extras = _scratch_parts(W, X.shape[1])
     for j in range(rows.shape[0]):
         if _step_row(
             j,
@@ -545,10 +549,7 @@ def _step_rows_parallel(
     bad = np.zeros(m, dtype=np.bool_)
     n_chunks = (m + chunk - 1) // chunk
     for q in numba.prange(n_chunks):
-        W = np.empty(SCRATCH_SHAPE)
-        ws = W[:_WS_ROWS]
-        dx = W[_WS_ROWS, : X.shape[1]]
-        extras = W[_WS_ROWS + 1, :6]
+        ws, dx, extras = _scratch_parts(np.empty(SCRATCH_SHAPE), X.shape[1])
         for j in range(q * chunk, min((q + 1) * chunk, m)):
             bad[j] = _step_row(
                 j,

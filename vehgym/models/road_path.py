@@ -55,9 +55,13 @@ class RoadPath:
             a = self._checked_segments()
             ok, tab = _tables(a)
         assert a is not None and tab is not None
+        self._install(a, tab)
+
+    def _install(self, a: np.ndarray, tab: np.ndarray) -> None:
+        """Set the segments from their checked (m, 3) array ``a`` and the kernel arrays from
+        ``_tables(a)``'s block ``tab`` (rows: segment starts s (m), curvature at the start
+        (1/m), dγ/ds (1/m²); the last entry is a constant-curvature tail from the end to +inf)."""
         object.__setattr__(self, "segments", tuple(map(tuple, a.tolist())))
-        # kernel arrays (rows of one block): segment starts s (m), curvature at the start
-        # (1/m), dγ/ds (1/m²); the last entry is a constant-curvature tail from the end to +inf
         object.__setattr__(self, "_arrays", (tab[0], tab[1], tab[2]))
 
     def _checked_segments(self) -> np.ndarray:
@@ -101,10 +105,9 @@ class RoadPath:
         if not ok:  # the constructor's per-segment checks raise with their messages
             return cls(tuple(map(tuple, a.tolist())))
         path = object.__new__(cls)
-        object.__setattr__(path, "segments", tuple(map(tuple, a.tolist())))
         for name in ("x0", "y0", "theta0"):  # the pose's defaults (class attributes)
             object.__setattr__(path, name, getattr(cls, name))
-        object.__setattr__(path, "_arrays", (tab[0], tab[1], tab[2]))
+        path._install(a, tab)
         return path
 
     @classmethod

@@ -83,6 +83,28 @@ def test_truck_wheel_jacobian_matches_finite_differences(case):
         assert jac[i] == pytest.approx(fd, rel=2e-5, abs=1e-6), (case, i)
 
 
+def _outputs_under_scratch_fills(s, cfg, step_rows, actions, probe):
+    """Every step's outputs and state of ``actions`` (steps, rows, n_act) from the row table
+    ``s``'s current state, once per value the config's scratch is filled with before each step
+    (0, NaN, 1e300; the table restored in between).  ``probe(s, step)`` runs around each step
+    (``step`` is None before it) and returns a count the caller asserts on (paths exercised).
+    Returns (one output list per fill, the probes' total)."""
+    saved = {k: v.copy() for k, v in vars(s).items() if isinstance(v, np.ndarray)}
+    rows = np.arange(actions.shape[1], dtype=np.int64)
+    results, hits = [], 0
+    for fill in (0.0, np.nan, 1e300):
+        for k, v in saved.items():
+            getattr(s, k)[...] = v
+        out = []
+        for a in actions:
+            hits += probe(s, None)
+            cfg.scratch[...] = fill
+            out += [b.copy() for b in step_rows(s, a, rows, cfg, "test")] + [s.X.copy()]
+            hits += probe(s, out)
+        results.append(out)
+    return results, hits
+
+
 @pytest.mark.parametrize("integrator", ["etdrk4", "rk4"])
 def test_truck_step_kernel_never_reads_its_scratch_before_writing_it(integrator):
     """The serial truck step kernel takes its integrator block, derivative and info extras from
@@ -104,21 +126,14 @@ def test_truck_step_kernel_never_reads_its_scratch_before_writing_it(integrator)
     venv.reset(seed=3)
     core = venv.unwrapped.core
     s, cfg = core._rows, core._cfg
-    saved = {k: v.copy() for k, v in vars(s).items() if isinstance(v, np.ndarray)}
-    rows = np.arange(n, dtype=np.int64)
     actions = np.random.default_rng(9).uniform(-1.0, 1.0, (60, n, 3))
     actions[:, ::3] *= 1.5  # some clipped
-    results, braked = [], 0
-    for fill in (0.0, np.nan, 1e300):
-        for k, v in saved.items():
-            getattr(s, k)[...] = v
-        out = []
-        for a in actions:
-            cfg.scratch[...] = fill
-            out += [b.copy() for b in step_rows(s, a, rows, cfg, "test")] + [s.X.copy()]
-            braked += int(np.sum(s.U[:, 1:] > 0.0))
-        results.append(out)
-    assert braked > 0
+
+    def braked(s, step):
+        return 0 if step is None else int(np.sum(s.U[:, 1:] > 0.0))
+
+    results, n_braked = _outputs_under_scratch_fills(s, cfg, step_rows, actions, braked)
+    assert n_braked > 0
     assert all(np.isfinite(b).all() for b in results[0])  # no NaN leaked in the first place
     for other in results[1:]:
         for a, b in zip(results[0], other, strict=True):
@@ -207,23 +222,19 @@ def test_lateral_step_kernel_never_reads_its_scratch_before_writing_it():
     venv = _lateral_batch(n)
     core = venv.unwrapped.core
     s, cfg = core._rows, core._cfg
-    saved = {k: v.copy() for k, v in vars(s).items() if isinstance(v, np.ndarray)}
-    rows = np.arange(n, dtype=np.int64)
     actions = np.random.default_rng(9).uniform(-0.3, 0.3, (60, n, 1))
     actions[:, ::3] *= 5.0  # some clipped
-    results, crossed = [], 0
-    for fill in (0.0, np.nan, 1e300):
-        for k, v in saved.items():
-            getattr(s, k)[...] = v
-        out = []
-        for a in actions:  # 60 steps: some rows cross a curvature breakpoint (split sub-step)
-            seg_before = [np.searchsorted(s.road(i)[0], s.X[i, 5], "right") for i in rows]
-            cfg.scratch[:] = fill
-            out += [b.copy() for b in step_rows(s, a, rows, cfg, "test")] + [s.X.copy()]
-            seg_after = [np.searchsorted(s.road(i)[0], s.X[i, 5], "right") for i in rows]
-            crossed += sum(x != y for x, y in zip(seg_before, seg_after, strict=True))
-        results.append(out)
-    assert crossed >= 3  # the breakpoint path (its saved state x0) was exercised
+    seg_before: list = []
+
+    def crossed(s, step):  # 60 steps: some rows cross a curvature breakpoint (split sub-step)
+        seg = [np.searchsorted(s.road(i)[0], s.X[i, 5], "right") for i in range(n)]
+        if step is None:
+            seg_before[:] = seg
+            return 0
+        return sum(x != y for x, y in zip(seg_before, seg, strict=True))
+
+    results, n_crossed = _outputs_under_scratch_fills(s, cfg, step_rows, actions, crossed)
+    assert n_crossed >= 3  # the breakpoint path (its saved state x0) was exercised
     for other in results[1:]:
         for a, b in zip(results[0], other, strict=True):
             np.testing.assert_array_equal(a, b)
